@@ -47,7 +47,7 @@ def joints_from_global(
     root_world = np.asarray(root_world, dtype=np.float64)
     if root_world.shape != global_rot.shape[:-3] + (3,):
         raise ValueError(f"root_world must be {global_rot.shape[:-3] + (3,)}, got {root_world.shape}")
-    joints = np.empty(global_rot.shape[:-2])
+    joints = np.empty(global_rot.shape[:-1])
     joints[..., 0, :] = root_world
     for j, p in enumerate(skel.parents):
         if p >= 0:
