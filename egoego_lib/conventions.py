@@ -50,6 +50,7 @@ def _frozen(a: list) -> np.ndarray:
     out.setflags(write=False)
     return out
 
+
 # --- world -----------------------------------------------------------------------------------
 UP: Final = _frozen([0.0, 0.0, 1.0])
 GRAVITY_DIR: Final = _frozen([0.0, 0.0, -1.0])
@@ -133,7 +134,9 @@ MIN_WINDOW: Final[int] = 30
 
 def assert_shape(name: str, array: np.ndarray, shape: tuple[int | None, ...]) -> None:
     """Raise ``ValueError`` naming ``name`` unless ``array.shape`` matches ``shape`` (None = any)."""
-    ok = array.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, array.shape, strict=True))
+    ok = array.ndim == len(shape) and all(
+        s is None or s == a for s, a in zip(shape, array.shape, strict=True)
+    )
     if not ok:
         want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name}: expected shape {want}, got {tuple(array.shape)}")

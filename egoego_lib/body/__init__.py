@@ -1,6 +1,11 @@
 """The canonical SMPL-22 body: skeleton, kinematics and the official 198-d representation."""
 
-from egoego_lib.body.kinematics import forward_kinematics, global_to_local, joints_from_global, local_to_global
+from egoego_lib.body.kinematics import (
+    forward_kinematics,
+    global_to_local,
+    joints_from_global,
+    local_to_global,
+)
 from egoego_lib.body.representation import (
     CanonicalFrame,
     MinMaxNormalizer,

@@ -16,24 +16,32 @@ from egoego_lib.conventions import NUM_JOINTS, assert_shape
 Array = np.ndarray
 
 
-def local_to_global(local_rot: Float[Array, "*B 22 3 3"], skeleton: Skeleton | None = None) -> Float[Array, "*B 22 3 3"]:
+def local_to_global(
+    local_rot: Float[Array, "*B 22 3 3"], skeleton: Skeleton | None = None
+) -> Float[Array, "*B 22 3 3"]:
     skel = skeleton or canonical_skeleton()
     local_rot = np.asarray(local_rot, dtype=np.float64)
     assert_shape("local_rot", local_rot[(0,) * (local_rot.ndim - 3)], (NUM_JOINTS, 3, 3))
     glob = np.empty_like(local_rot)
     for j, p in enumerate(skel.parents):
-        glob[..., j, :, :] = local_rot[..., j, :, :] if p < 0 else glob[..., p, :, :] @ local_rot[..., j, :, :]
+        glob[..., j, :, :] = (
+            local_rot[..., j, :, :] if p < 0 else glob[..., p, :, :] @ local_rot[..., j, :, :]
+        )
     return glob
 
 
-def global_to_local(global_rot: Float[Array, "*B 22 3 3"], skeleton: Skeleton | None = None) -> Float[Array, "*B 22 3 3"]:
+def global_to_local(
+    global_rot: Float[Array, "*B 22 3 3"], skeleton: Skeleton | None = None
+) -> Float[Array, "*B 22 3 3"]:
     skel = skeleton or canonical_skeleton()
     global_rot = np.asarray(global_rot, dtype=np.float64)
     assert_shape("global_rot", global_rot[(0,) * (global_rot.ndim - 3)], (NUM_JOINTS, 3, 3))
     local = np.empty_like(global_rot)
     for j, p in enumerate(skel.parents):
         local[..., j, :, :] = (
-            global_rot[..., j, :, :] if p < 0 else np.swapaxes(global_rot[..., p, :, :], -1, -2) @ global_rot[..., j, :, :]
+            global_rot[..., j, :, :]
+            if p < 0
+            else np.swapaxes(global_rot[..., p, :, :], -1, -2) @ global_rot[..., j, :, :]
         )
     return local
 
@@ -45,8 +53,8 @@ def joints_from_global(
     skel = skeleton or canonical_skeleton()
     global_rot = np.asarray(global_rot, dtype=np.float64)
     root_world = np.asarray(root_world, dtype=np.float64)
-    if root_world.shape != global_rot.shape[:-3] + (3,):
-        raise ValueError(f"root_world must be {global_rot.shape[:-3] + (3,)}, got {root_world.shape}")
+    if root_world.shape != (*global_rot.shape[:-3], 3):
+        raise ValueError(f"root_world must be {(*global_rot.shape[:-3], 3)}, got {root_world.shape}")
     joints = np.empty(global_rot.shape[:-1])
     joints[..., 0, :] = root_world
     for j, p in enumerate(skel.parents):

@@ -22,13 +22,19 @@ Array = np.ndarray
 
 
 # --- 198-d vector ------------------------------------------------------------------------------
-def to_pose_vector(joints: Float[Array, "*B 22 3"], rotations: Float[Array, "*B 22 3 3"]) -> Float[Array, "*B 198"]:
+def to_pose_vector(
+    joints: Float[Array, "*B 22 3"], rotations: Float[Array, "*B 22 3 3"]
+) -> Float[Array, "*B 198"]:
     joints = np.asarray(joints)
     rotations = np.asarray(rotations)
     lead = joints.shape[:-2]
     if joints.shape[-2:] != (NUM_JOINTS, 3) or rotations.shape != (*lead, NUM_JOINTS, 3, 3):
-        raise ValueError(f"expected joints (*, 22, 3) and rotations (*, 22, 3, 3), got {joints.shape} and {rotations.shape}")
-    out = np.concatenate([joints.reshape(*lead, POS_DIMS), matrix_to_rot6d(rotations).reshape(*lead, 6 * NUM_JOINTS)], -1)
+        raise ValueError(
+            f"expected joints (*, 22, 3) and rotations (*, 22, 3, 3), got {joints.shape} and {rotations.shape}"
+        )
+    out = np.concatenate(
+        [joints.reshape(*lead, POS_DIMS), matrix_to_rot6d(rotations).reshape(*lead, 6 * NUM_JOINTS)], -1
+    )
     assert out.shape == (*lead, POSE_DIMS)
     return out
 
@@ -130,7 +136,9 @@ class MinMaxNormalizer:
         return x
 
     def to_json(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps({"pos_min": self.pos_min.tolist(), "pos_max": self.pos_max.tolist()}))
+        Path(path).write_text(
+            json.dumps({"pos_min": self.pos_min.tolist(), "pos_max": self.pos_max.tolist()})
+        )
 
     @classmethod
     def from_json(cls, path: str | Path) -> MinMaxNormalizer:

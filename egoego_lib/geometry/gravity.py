@@ -17,6 +17,17 @@ def _unit(v: Array) -> Array:
     return v / n
 
 
+def _rodrigues(a: Array, b: Array) -> Array:
+    """``R = I + [v]x + [v]x² / (1 + c)`` with ``v = a × b``, ``c = a · b``; well conditioned for c ≥ 0."""
+    v = np.cross(a, b)
+    c = np.sum(a * b, axis=-1)
+    vx = np.zeros((*v.shape[:-1], 3, 3))
+    vx[..., 0, 1], vx[..., 0, 2] = -v[..., 2], v[..., 1]
+    vx[..., 1, 0], vx[..., 1, 2] = v[..., 2], -v[..., 0]
+    vx[..., 2, 0], vx[..., 2, 1] = -v[..., 1], v[..., 0]
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)[..., None, None]
+
+
 def rotation_between(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
     """The smallest rotation ``R`` with ``R @ â = b̂`` (Rodrigues).
 
@@ -25,22 +36,22 @@ def rotation_between(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Floa
     a = _unit(np.asarray(a, dtype=np.float64))
     b = _unit(np.asarray(b, dtype=np.float64))
     a, b = np.broadcast_arrays(a, b)
-    v = np.cross(a, b)
-    c = np.sum(a * b, axis=-1)
-    # Rodrigues with k = v/|v|, sin = |v|, cos = c:  R = I + [v]x + [v]x^2 / (1 + c)
-    vx = np.zeros((*v.shape[:-1], 3, 3))
-    vx[..., 0, 1], vx[..., 0, 2] = -v[..., 2], v[..., 1]
-    vx[..., 1, 0], vx[..., 1, 2] = v[..., 2], -v[..., 0]
-    vx[..., 2, 0], vx[..., 2, 1] = -v[..., 1], v[..., 0]
-    anti = c < -1.0 + 1e-9
-    denom = np.where(anti, 1.0, 1.0 + c)
-    R = np.eye(3) + vx + vx @ vx / denom[..., None, None]
-    if np.any(anti):
-        # π rotation about an axis perpendicular to a: R = 2 k kᵀ - I
-        aa = a[anti]
+    # Rodrigues divides by 1 + a·b, which loses all precision near antiparallel vectors. For obtuse pairs
+    # use R = R(-a -> b) · P, with P the π rotation about k = unit(a × b) made exactly perpendicular to a
+    # (P a = -a). Both factors turn about the same axis, so the product is still the smallest rotation.
+    obtuse = np.sum(a * b, axis=-1) < 0.0
+    R = _rodrigues(np.where(obtuse[..., None], -a, a), b)
+    if np.any(obtuse):
+        aa, bb = a[obtuse], b[obtuse]
+        k = np.cross(aa, bb)
+        k -= np.sum(k * aa, axis=-1, keepdims=True) * aa
+        # (anti)parallel within rounding: any axis perpendicular to a will do
         helper = np.where(np.abs(aa[:, :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-        k = _unit(np.cross(aa, helper))
-        R[anti] = 2.0 * k[:, :, None] * k[:, None, :] - np.eye(3)
+        degenerate = np.linalg.norm(k, axis=-1) < 1e-12
+        k = np.where(degenerate[:, None], np.cross(aa, helper), k)
+        k /= np.linalg.norm(k, axis=-1, keepdims=True)
+        P = 2.0 * k[:, :, None] * k[:, None, :] - np.eye(3)
+        R[obtuse] = R[obtuse] @ P
     return R
 
 

@@ -87,7 +87,9 @@ def quat_conjugate(q: Float[Array, "... 4"]) -> Float[Array, "... 4"]:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_slerp(a: Float[Array, "... 4"], b: Float[Array, "... 4"], t: Float[Array, "..."]) -> Float[Array, "... 4"]:
+def quat_slerp(
+    a: Float[Array, "... 4"], b: Float[Array, "... 4"], t: Float[Array, "..."]
+) -> Float[Array, "... 4"]:
     """Spherical interpolation along the shorter arc; ``t`` broadcasts against the leading dims."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)

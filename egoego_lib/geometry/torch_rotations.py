@@ -62,5 +62,7 @@ def axis_angle_to_quat(aa: Float[Tensor, "... 3"]) -> Float[Tensor, "... 4"]:
     theta = aa.norm(dim=-1, keepdim=True)
     half = theta / 2
     small = theta < 1e-6
-    k = torch.where(small, 0.5 - theta**2 / 48, torch.sin(half) / torch.where(small, torch.ones_like(theta), theta))
+    k = torch.where(
+        small, 0.5 - theta**2 / 48, torch.sin(half) / torch.where(small, torch.ones_like(theta), theta)
+    )
     return torch.cat((torch.cos(half), aa * k), dim=-1)

@@ -55,9 +55,7 @@ class Sim3:
         return Sim3(1.0 / self.scale, Rt, -(Rt @ self.t) / self.scale)
 
 
-def umeyama(
-    src: Float[Array, "N 3"], dst: Float[Array, "N 3"], with_scale: bool = True
-) -> Sim3:
+def umeyama(src: Float[Array, "N 3"], dst: Float[Array, "N 3"], with_scale: bool = True) -> Sim3:
     """Least-squares similarity (or rigid, ``with_scale=False``) with ``dst ≈ s R src + t``.
 
     Umeyama (1991), the routine evo and the official release use. Needs at least 3

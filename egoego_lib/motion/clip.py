@@ -8,10 +8,13 @@ Files are read with ``allow_pickle=False`` and written atomically (temp file + r
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -95,7 +98,7 @@ class MotionClip:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz.tmp")
         try:
             with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(
+                write_npz_deterministic(
                     f,
                     joints=self.joints,
                     rotations=self.rotations,
@@ -138,7 +141,21 @@ class MotionClip:
             raise ClipError(f"{path}: {e}") from e
 
 
-def validation_problem(joints: np.ndarray, rotations: np.ndarray, fps: float, virtual: np.ndarray) -> str | None:
+def write_npz_deterministic(f: BinaryIO, **arrays: np.ndarray) -> None:
+    """Like ``np.savez_compressed`` but byte-identical for identical arrays (fixed zip timestamps),
+    so manifests can carry stable sha256 sums."""
+    with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for key, value in arrays.items():
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            zf.writestr(info, buf.getvalue())
+
+
+def validation_problem(
+    joints: np.ndarray, rotations: np.ndarray, fps: float, virtual: np.ndarray
+) -> str | None:
     """A one-line description of what is wrong with these arrays, or None."""
     if joints.ndim != 3 or joints.shape[1:] != (NUM_JOINTS, 3):
         return f"joints must be (T, 22, 3), got {joints.shape}"

@@ -1,0 +1,59 @@
+# The workbook's two commands: `make reproduce` and `make test`. Both create .venv from environment.txt.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PROFILE ?= tiny
+export MPLBACKEND := Agg
+export PYTHONHASHSEED := 0
+
+.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab
+
+all: test
+
+$(STAMP): environment.txt pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r environment.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+## Run every notebook in order on the tiny profile (executed copies + summary under outputs/notebooks).
+reproduce: $(STAMP)
+	$(VENV)/bin/egoego reproduce --profile $(PROFILE)
+
+## Lint, unit + integration tests, then every notebook under nbval.
+test: lint unit notebooks
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check egoego_lib tests notebooks scripts bench
+	$(VENV)/bin/ruff format --check egoego_lib tests notebooks scripts bench
+
+unit: $(STAMP)
+	$(VENV)/bin/pytest -q tests
+
+notebooks: $(STAMP)
+	$(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider notebooks/
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format egoego_lib tests notebooks scripts bench
+	$(VENV)/bin/ruff check --fix egoego_lib tests notebooks scripts bench
+
+## Re-pair notebooks after editing either side (py:percent is the reviewed source).
+sync: $(STAMP)
+	$(VENV)/bin/jupytext --sync notebooks/[0-9][0-9]_*.py
+
+## Rebuild data_tiny/ from the pybullet wheel and the Debian assimp-testmodels package.
+data-tiny: $(STAMP)
+	$(PY) scripts/build_data_tiny.py
+
+bench: $(STAMP)
+	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+lab: $(STAMP)
+	$(VENV)/bin/jupyter lab --ip 127.0.0.1 notebooks/
+
+clean:
+	rm -rf outputs .pytest_cache .ruff_cache

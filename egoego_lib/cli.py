@@ -1,0 +1,87 @@
+"""``egoego`` command line: thin wrappers over library functions (tyro builds the CLI from signatures)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from egoego_lib.motion.importer import (
+    UNSPECIFIED_LICENCE,
+    ImportOptions,
+    import_sources,
+    read_index,
+    summarize_index,
+)
+
+
+def import_cmd(
+    sources: Annotated[list[Path], tyro.conf.Positional],
+    out: Path,
+    licence: str = UNSPECIFIED_LICENCE,
+    smplx_models: Path | None = None,
+    fps: float = 30.0,
+) -> int:
+    """Import motion capture (BVH, DeepMimic JSON, AMASS npz, native npz; files or folders) as native clips.
+
+    Args:
+        sources: Files or folders (searched recursively), any mix of formats.
+        out: Output folder: one .npz per clip plus index.jsonl.
+        licence: Licence recorded for every imported clip.
+        smplx_models: Optional SMPL-H model folder (AMASS: scale the root by the subject's leg length).
+        fps: Output frame rate.
+    """
+    report = import_sources(sources, out, ImportOptions(fps=fps, licence=licence, smplx_models=smplx_models))
+    for _path, why in report.skipped:
+        print(f"skipped: {why}", file=sys.stderr)
+    for _path, why in report.failed:
+        print(f"FAILED: {why}", file=sys.stderr)
+    summary = summarize_index(
+        [r for r in read_index(out / "index.jsonl") if r["name"] in {i["name"] for i in report.imported}]
+    )
+    print(
+        json.dumps(
+            {
+                "imported": len(report.imported),
+                "failed": len(report.failed),
+                "skipped": len(report.skipped),
+                "qa": summary,
+            },
+            indent=2,
+        )
+    )
+    return 0 if report.ok else 1
+
+
+def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | None = None) -> int:
+    """Run every notebook in order with papermill (parameters from configs/<profile>/); executed notebooks
+    and summary.<profile>.json under outputs/notebooks/. Stops at the first failing notebook.
+
+    Args:
+        profile: tiny (minutes on 2 CPU cores) or full (your datasets, paper-size models).
+        only: Run only notebooks whose name starts with one of these prefixes (e.g. 00 10).
+    """
+    from egoego_lib.workbook import run_notebooks
+
+    runs = run_notebooks(profile, only)
+    for r in runs:
+        print(f"{r.status:6s} {r.seconds:7.1f} s  {r.notebook}  {r.error}")
+    return 0 if runs and all(r.status == "ok" for r in runs) else 1
+
+
+COMMANDS = {
+    "import": import_cmd,
+    "reproduce": reproduce_cmd,
+}
+
+
+def main(argv: list[str] | None = None) -> None:
+    rc = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv, prog="egoego")
+    raise SystemExit(rc if isinstance(rc, int) else 0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Running the workbook: every notebook in order with papermill, one parameter file per notebook and
+profile, executed copies and a summary under ``outputs/``; and the figures notebooks record.
+
+A notebook records its key figures with :func:`record_figures` into ``<out_dir>/figures.json``;
+the runner gives each notebook its own ``out_dir`` and collects those figures into the summary, and
+tests read them back with tolerances.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
+
+NOTEBOOKS = REPO_ROOT / "notebooks"
+CONFIGS = REPO_ROOT / "configs"
+Profile = Literal["tiny", "full"]
+
+
+def record_figures(out_dir: str | Path, **figures: Any) -> Path:
+    """Merge ``figures`` (JSON-serialisable) into ``<out_dir>/figures.json``; returns its path."""
+    path = resolve(out_dir) / "figures.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    current = json.loads(path.read_text()) if path.exists() else {}
+    current.update(figures)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(current, indent=1, sort_keys=True, default=float) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def read_figures(out_dir: str | Path) -> dict[str, Any]:
+    path = resolve(out_dir) / "figures.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def notebook_list() -> list[Path]:
+    """The workbook's notebooks in reading order (``NN_name.ipynb``)."""
+    return sorted(p for p in NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))
+
+
+def notebook_parameters(notebook: Path, profile: Profile) -> dict[str, Any]:
+    """``configs/<profile>/<stem>.yaml`` (may be absent for tiny: the notebook defaults are the tiny
+    profile), plus the runner's ``profile`` and ``out_dir``."""
+    cfg = CONFIGS / profile / f"{notebook.stem}.yaml"
+    params = (yaml.safe_load(cfg.read_text()) or {}) if cfg.exists() else {}
+    if profile == "full" and not cfg.exists():
+        raise FileNotFoundError(f"{cfg}: the full profile needs a parameter file for {notebook.name}")
+    params.setdefault("profile", profile)
+    params.setdefault("out_dir", str(OUTPUTS / profile / notebook.stem))
+    return params
+
+
+@dataclass(frozen=True)
+class NotebookRun:
+    notebook: str
+    status: Literal["ok", "failed"]
+    seconds: float
+    output: str
+    figures: dict[str, Any]
+    error: str = ""
+
+
+def _git_state() -> dict[str, Any]:
+    def git(*args: str) -> str:
+        res = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True)
+        return res.stdout.strip() if res.returncode == 0 else "unknown"
+
+    return {"git": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain"))}
+
+
+def run_notebooks(
+    profile: Profile = "tiny", only: list[str] | None = None, out_root: Path | None = None
+) -> list[NotebookRun]:
+    """Execute notebooks in order; stops at the first failure and names the notebook and the cell."""
+    import papermill  # heavy import, only needed here
+
+    out_root = resolve(out_root or OUTPUTS / "notebooks")
+    out_root.mkdir(parents=True, exist_ok=True)
+    runs: list[NotebookRun] = []
+    selected = [nb for nb in notebook_list() if not only or any(nb.stem.startswith(o) for o in only)]
+    if not selected:
+        raise FileNotFoundError(f"no notebooks match {only} in {NOTEBOOKS}")
+    for nb in selected:
+        params = notebook_parameters(nb, profile)
+        out_nb = out_root / f"{nb.stem}.{profile}.ipynb"
+        t0 = time.perf_counter()
+        print(f"[reproduce] {nb.name} ({profile}) ...", flush=True)
+        try:
+            papermill.execute_notebook(
+                str(nb),
+                str(out_nb),
+                parameters=params,
+                kernel_name="python3",
+                cwd=str(REPO_ROOT),
+                progress_bar=False,
+            )
+        except papermill.PapermillExecutionError as e:
+            err = f"{nb.name}: cell {e.exec_count} failed: {e.ename}: {e.evalue}"
+            runs.append(NotebookRun(nb.name, "failed", time.perf_counter() - t0, str(out_nb), {}, err))
+            break
+        runs.append(
+            NotebookRun(nb.name, "ok", time.perf_counter() - t0, str(out_nb), read_figures(params["out_dir"]))
+        )
+        print(f"[reproduce] {nb.name}: ok in {runs[-1].seconds:.1f} s", flush=True)
+    summary = {"profile": profile, **_git_state(), "notebooks": [r.__dict__ for r in runs]}
+    (out_root / f"summary.{profile}.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    return runs
