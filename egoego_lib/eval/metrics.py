@@ -367,3 +367,34 @@ def evaluate_motion(
         "O_root": o_root(Rp[:, PELVIS], Rg[:, PELVIS]),
         "MPJRE": mpjre(global_to_local(Rp), global_to_local(Rg)),
     }
+
+
+METRIC_INFO: dict[str, tuple[str, str]] = {
+    "O_head": (
+        "unitless",
+        "Head orientation error: mean Frobenius norm of I - R_pred R_gtᵀ (2√2·sin(θ/2) for a rotation by θ).",
+    ),
+    "T_head": ("mm", "Head translation error: mean distance between predicted and true head positions."),
+    "MPJPE": ("mm", "Mean per-joint position error after putting each skeleton's pelvis at the origin."),
+    "Accel": (
+        "mm/frame²",
+        "Mean joint acceleration of the prediction (second difference per frame; low = smooth).",
+    ),
+    "FS": (
+        "mm",
+        "Foot skating: horizontal foot travel while a foot is near the floor, weighted by nearness.",
+    ),
+    "Accel_gt": ("mm/frame²", "The same acceleration measured on the ground truth, for reference."),
+    "Accel_err": ("mm/frame²", "Mean norm of the difference between predicted and true accelerations."),
+    "FS_gt": ("mm", "Foot skating of the ground truth itself (mocap is not perfectly planted either)."),
+    "PA-MPJPE": (
+        "mm",
+        "MPJPE after a per-frame similarity (Procrustes) alignment: pose error without placement.",
+    ),
+    "MPJVE": ("mm/s", "Mean per-joint velocity error."),
+    "Jitter": ("m/s³", "Mean joint jerk (third derivative) of the prediction."),
+    "T_root": ("mm", "Pelvis translation error."),
+    "O_root": ("unitless", "Pelvis orientation error (same formula as O_head)."),
+    "MPJRE": ("degrees", "Mean absolute difference of local axis-angle components (AGRoL's rotation error)."),
+}
+"""Unit and one-sentence meaning of every key :func:`evaluate_motion` returns."""
