@@ -7,6 +7,7 @@ STAMP := $(VENV)/.installed
 PROFILE ?= tiny
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
+LINT_PATHS := egoego_lib tests notebooks scripts $(wildcard bench)
 
 .PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab
 
@@ -28,8 +29,8 @@ reproduce: $(STAMP)
 test: lint unit notebooks
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check egoego_lib tests notebooks scripts bench
-	$(VENV)/bin/ruff format --check egoego_lib tests notebooks scripts bench
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(VENV)/bin/ruff format --check $(LINT_PATHS)
 
 unit: $(STAMP)
 	$(VENV)/bin/pytest -q tests
@@ -38,8 +39,8 @@ notebooks: $(STAMP)
 	$(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider notebooks/
 
 format: $(STAMP)
-	$(VENV)/bin/ruff format egoego_lib tests notebooks scripts bench
-	$(VENV)/bin/ruff check --fix egoego_lib tests notebooks scripts bench
+	$(VENV)/bin/ruff format $(LINT_PATHS)
+	$(VENV)/bin/ruff check --fix $(LINT_PATHS)
 
 ## Re-pair notebooks after editing either side (py:percent is the reviewed source).
 sync: $(STAMP)
@@ -50,7 +51,7 @@ data-tiny: $(STAMP)
 	$(PY) scripts/build_data_tiny.py
 
 bench: $(STAMP)
-	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+	for b in $(wildcard bench/bench_*.py); do $(PY) $$b || exit 1; done
 
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab --ip 127.0.0.1 notebooks/
