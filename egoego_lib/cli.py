@@ -16,6 +16,7 @@ from egoego_lib.motion.importer import (
     read_index,
     summarize_index,
 )
+from egoego_lib.synth.generator import synth_command
 
 
 def import_cmd(
@@ -74,6 +75,7 @@ def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | N
 
 COMMANDS = {
     "import": import_cmd,
+    "synth": synth_command,
     "reproduce": reproduce_cmd,
 }
 

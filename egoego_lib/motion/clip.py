@@ -108,6 +108,7 @@ class MotionClip:
                     licence=np.str_(self.licence),
                     virtual=self.virtual,
                 )
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give them the usual mode
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -139,6 +140,12 @@ class MotionClip:
             )
         except ClipError as e:
             raise ClipError(f"{path}: {e}") from e
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_npz_deterministic(f: BinaryIO, **arrays: np.ndarray) -> None:

@@ -1,0 +1,305 @@
+"""The ARES generator: motions -> placed in scenes -> ego videos + ground truth, sharded and resumable.
+
+``synthesize(motions, out, config, shard=(i, n))`` processes every n-th work unit of the plan
+(:mod:`egoego_lib.synth.dataset`). It is deterministic (each unit has its own random stream),
+resumable (finished units are skipped; a unit is only visible once complete) and shardable
+(shards share nothing but the output folder; run them as a Slurm array, in any order).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from egoego_lib.motion.clip import ClipError, MotionClip
+from egoego_lib.render.gl import Renderer
+from egoego_lib.scene.placement import Placer
+from egoego_lib.synth.config import SynthConfig, UpAxis
+from egoego_lib.synth.dataset import (
+    Plan,
+    SynthInputError,
+    WorkUnit,
+    make_plan,
+    parse_shard,
+    rebuild_index,
+    write_json_atomic,
+)
+from egoego_lib.synth.sequence import SceneContext, build_scene, remove_tree, unit_rng, write_sequence
+
+FORMAT = "egoego-ares-v1"
+
+
+@dataclass
+class ShardReport:
+    """What one shard did."""
+
+    written: int = 0
+    rejected: int = 0
+    skipped: int = 0
+    seconds: float = 0.0
+    frames: int = 0
+    timings: dict[str, float] = field(default_factory=lambda: {"scene": 0.0, "place": 0.0, "write": 0.0})
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+def _versions() -> dict[str, str]:
+    import cv2
+    import imageio_ffmpeg
+    import moderngl
+    import scipy
+    import trimesh
+
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "moderngl": str(getattr(moderngl, "__version__", "unknown")),
+        "trimesh": str(trimesh.__version__),
+        "opencv": str(cv2.__version__),
+        "ffmpeg": str(imageio_ffmpeg.get_ffmpeg_version()),
+    }
+
+
+def _git_revision() -> str | None:
+    """The checked-out commit of the repository holding this package, read from .git (no subprocess)."""
+    root = Path(__file__).resolve().parents[2] / ".git"
+    try:
+        head = (root / "HEAD").read_text().strip()
+        if head.startswith("ref: "):
+            ref = head[5:]
+            ref_file = root / ref
+            if ref_file.is_file():
+                return ref_file.read_text().strip()
+            for line in (root / "packed-refs").read_text().splitlines():
+                if line.endswith(" " + ref):
+                    return line.split()[0]
+            return None
+        return head
+    except OSError:
+        return None
+
+
+def _dataset_json(plan: Plan, config: SynthConfig, motions: Path) -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "config": config.to_json(),
+        "config_digest": config.digest,
+        "motions_dir": str(motions),
+        "motions": plan.motions,
+        "scenes": [
+            {"scene_id": s.scene_id, "kind": s.kind, "seed": s.seed, "path": s.path, "split": s.split}
+            for s in plan.scenes
+        ],
+        "units": len(plan.units),
+    }
+
+
+def _check_dataset(out: Path, expected: dict[str, Any]) -> None:
+    """Write dataset.json, or check that the existing one describes the same dataset."""
+    path = out / "dataset.json"
+    if path.is_file():
+        have = json.loads(path.read_text())
+        for key in ("format", "config_digest", "motions", "scenes"):
+            if have.get(key) != expected[key]:
+                raise SynthInputError(
+                    f"{path}: this folder was generated with a different {key}; "
+                    "resume with the same motions and options, or choose a new --out"
+                )
+        return
+    write_json_atomic(path, expected | {"versions": _versions(), "git": _git_revision()})
+
+
+def _load_clip(motions: Path, unit: WorkUnit, cache: dict[str, MotionClip]) -> MotionClip:
+    if unit.clip not in cache:
+        cache.clear()  # units come grouped by scene, not by clip; keep memory flat
+        path = motions / unit.clip
+        try:
+            clip = MotionClip.load(path)
+        except ClipError as e:
+            raise SynthInputError(str(e)) from e
+        if abs(clip.fps - 30.0) > 1e-6:
+            raise SynthInputError(f"{path}: clip is at {clip.fps} fps; resample to 30 fps before synthesis")
+        cache[unit.clip] = clip
+    return cache[unit.clip]
+
+
+def synthesize(
+    motions: Path, out: Path, config: SynthConfig, shard: tuple[int, int] = (0, 1), progress: bool = True
+) -> ShardReport:
+    """Generate (this shard of) an ARES dataset into ``out``; finished units are skipped."""
+    motions, out = Path(motions), Path(out)
+    t_start = time.perf_counter()
+    plan = make_plan(motions, config)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_dataset(out, _dataset_json(plan, config, motions))
+    seq_dir, rej_dir = out / "sequences", out / "rejects"
+    seq_dir.mkdir(exist_ok=True)
+    rej_dir.mkdir(exist_ok=True)
+    index, count = shard
+    tag = f"{index}of{count}"
+    for stale in seq_dir.glob(f".tmp-*-{tag}"):
+        remove_tree(stale)  # this shard's half-written sequences from an interrupted run
+    if index == 0:
+        for rej in plan.input_rejects:
+            write_json_atomic(rej_dir / f"{rej['id']}.json", rej)
+
+    report = ShardReport()
+    units = plan.shard(index, count)
+    todo = [
+        u
+        for u in units
+        if not (seq_dir / u.unit_id).is_dir() and not (rej_dir / f"{u.unit_id}.json").is_file()
+    ]
+    report.skipped = len(units) - len(todo)
+    renderer: Renderer | None = None
+    ctx: SceneContext | None = None
+    clips: dict[str, MotionClip] = {}
+    extra_meta: dict[str, Any] = {"format": FORMAT, "config_digest": config.digest}
+    try:
+        bar = tqdm(todo, desc=f"synth shard {index}/{count}", unit="seq", disable=not progress)
+        for unit in bar:
+            clip = _load_clip(motions, unit, clips)
+            window = clip.slice(unit.start, unit.stop)
+            if window.num_frames < config.placement.shortest_window:
+                reject = {
+                    "id": unit.unit_id,
+                    "clip": unit.clip,
+                    "window": [unit.start, unit.stop],
+                    "reason": "window_too_short",
+                }
+                write_json_atomic(
+                    rej_dir / f"{unit.unit_id}.json", reject | {"scene": plan.scenes[unit.scene].scene_id}
+                )
+                report.rejected += 1
+                continue
+            if ctx is None or ctx.spec != plan.scenes[unit.scene]:
+                t0 = time.perf_counter()
+                spec = plan.scenes[unit.scene]
+                scene = build_scene(spec, config)
+                ctx = SceneContext(spec, scene, Placer(scene, config.placement))
+                if renderer is None:
+                    renderer = Renderer(config.camera)
+                    extra_meta["renderer"] = renderer.ctx.info.get("GL_RENDERER", "unknown")
+                    extra_meta["versions"] = _versions()
+                renderer.set_scene(scene.mesh)
+                report.timings["scene"] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            placement = ctx.placer.place(window, unit_rng(config, unit))
+            report.timings["place"] += time.perf_counter() - t0
+            if not placement.accepted:
+                reject = {
+                    "id": unit.unit_id,
+                    "clip": unit.clip,
+                    "window": [unit.start, unit.stop],
+                    "scene": ctx.spec.scene_id,
+                    "split": ctx.spec.split,
+                    "reason": f"too_short_after_{placement.cut.reason}",
+                    "kept_frames": placement.cut.keep,
+                    "cut_frame": placement.cut.cut_frame,
+                    "attempts": placement.attempts,
+                }
+                write_json_atomic(rej_dir / f"{unit.unit_id}.json", reject)
+                report.rejected += 1
+                continue
+            assert renderer is not None  # created with the first scene
+            t0 = time.perf_counter()
+            tmp = seq_dir / f".tmp-{unit.unit_id}-{tag}"
+            remove_tree(tmp)
+            try:
+                row = write_sequence(tmp, window, placement, ctx, unit, renderer, config, extra_meta)
+                os.rename(tmp, seq_dir / unit.unit_id)
+            except BaseException:
+                remove_tree(tmp)
+                raise
+            report.timings["write"] += time.perf_counter() - t0
+            report.written += 1
+            report.frames += row["frames"]
+    finally:
+        if renderer is not None:
+            renderer.release()
+    report.stats = rebuild_index(out)
+    report.seconds = time.perf_counter() - t_start
+    return report
+
+
+def synth_command(
+    motions: Path,
+    out: Path,
+    scenes: int = 4,
+    seed: int = 0,
+    size: int = 224,
+    shard: str = "0/1",
+    scene_files: tuple[Path, ...] = (),
+    floor_height: float | None = None,
+    floor_label: str | None = None,
+    up_axis: UpAxis = "z",
+    fov_deg: float = 90.0,
+    window: int = 150,
+    copies: int = 1,
+    test_fraction: float = 0.25,
+    depth: bool = True,
+    flow: bool = False,
+    skip_short: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Make an ARES-style synthetic dataset: motions placed in scenes, rendered from the head.
+
+    Writes one folder per sequence under OUT/sequences plus manifest.jsonl, rejects.jsonl,
+    stats.json and dataset.json. Deterministic for a seed; rerun the same command to resume.
+
+    Args:
+        motions: folder of native motion clips (.npz, searched recursively), 30 fps.
+        out: dataset folder (created; reused when resuming).
+        scenes: procedural scenes to generate.
+        seed: seeds scenes, split, assignment and placements.
+        size: square image side in pixels.
+        shard: "i/n": process every n-th unit starting at i (run n shards in parallel or in turn).
+        scene_files: scene meshes (.ply/.obj/.glb/...) used besides the procedural scenes.
+        floor_height: floor height in the scene files (default: detected).
+        floor_label: semantic floor label in the scene files (geometry name or Replica class).
+        up_axis: up axis of the scene files.
+        fov_deg: camera field of view in degrees.
+        window: frames per candidate sub-sequence (the paper: 150).
+        copies: scenes each motion window is placed in.
+        test_fraction: share of scenes held out as unseen test scenes.
+        depth: write per-sequence depth.npz.
+        flow: write per-sequence ground-truth optical flow (large).
+        skip_short: record too-short motions as rejects instead of failing.
+        progress: show a progress bar.
+    """
+    base = SynthConfig()
+    config = SynthConfig(
+        seed=seed,
+        scenes=scenes,
+        scene_files=tuple(str(p) for p in scene_files),
+        floor_height=floor_height,
+        floor_label=floor_label,
+        up_axis=up_axis,
+        test_fraction=test_fraction,
+        copies=copies,
+        size=size,
+        fov_deg=fov_deg,
+        depth=depth,
+        flow=flow,
+        skip_short=skip_short,
+        placement=replace(base.placement, window=window),
+    )
+    report = synthesize(Path(motions), Path(out), config, parse_shard(shard), progress=progress)
+    summary = {
+        "written": report.written,
+        "rejected": report.rejected,
+        "skipped": report.skipped,
+        "frames_written": report.frames,
+        "seconds": round(report.seconds, 2),
+        "dataset": report.stats,
+    }
+    print(json.dumps(summary, indent=1))
+    return summary

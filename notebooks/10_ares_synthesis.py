@@ -1,0 +1,313 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 10 · ARES synthesis: motions placed in textured rooms, rendered from the head
+#
+# The paper benchmarks on **AMASS-Replica-Ego-Syn (ARES)** (Sec. 3.3 "Synthetic Data Generation",
+# Fig. 4, dataset facts in Sec. 4.1): AMASS motions cut into 150-frame sub-sequences, placed on the
+# floor of Replica scenes, cut where the body penetrates the scene (SDF penetration loss > 2), and
+# rendered from the head with Habitat at 224 x 224, 30 fps; 18 scenes, 5 of them unseen at test time.
+# Replica and Habitat are not available here, so this notebook runs our own generator
+# (`egoego_lib.synth`) on procedural textured rooms (or any scene mesh you bring) with real mocap
+# from `data_tiny`, and shows how a sequence is made, what the ego video looks like, and the
+# dataset's statistics. Every later stage reads these folders: ego video, depth, camera poses and
+# ground-truth bodies.
+
+# %%
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from egoego_lib.eval.report import markdown_table
+from egoego_lib.motion import MotionClip
+from egoego_lib.paths import resolve
+from egoego_lib.render import flow_from_depth, image_grid, render_preview
+from egoego_lib.scene import Placer
+from egoego_lib.synth import (
+    SynthConfig,
+    build_scene,
+    load_manifest,
+    load_sequence,
+    make_plan,
+    synthesize,
+)
+from egoego_lib.synth.sequence import unit_rng
+from egoego_lib.workbook import record_figures
+
+# %% tags=["parameters"]
+profile = "tiny"
+out_dir = "outputs/tiny/10_ares_synthesis"
+motions_dir = "data_tiny/clips"  # native clips (egoego import); full: your converted AMASS
+scenes = 4  # procedural rooms
+scene_files = []  # scene meshes you own, e.g. Replica's habitat/mesh_semantic.ply
+floor_label = None  # e.g. "floor" for Replica semantic meshes (None: detect the floor)
+seed = 0
+size = 224
+copies = 1  # scenes per motion window
+shard = "0/1"
+skip_short = True  # DeepMimic loops shorter than 80 frames become rejects, not errors
+grid_frames = 12
+
+# %%
+out = resolve(out_dir)
+dataset_dir = out / "dataset"
+config = SynthConfig(
+    seed=seed,
+    scenes=scenes,
+    scene_files=tuple(str(resolve(p)) for p in scene_files),
+    floor_label=floor_label,
+    size=size,
+    copies=copies,
+    skip_short=skip_short,
+)
+plan = make_plan(resolve(motions_dir), config)
+print(
+    f"{len(plan.motions)} motion files -> {len(plan.units)} (window, scene) units over {len(plan.scenes)} scenes"
+)
+print(markdown_table(("scene", "kind", "split"), [(s.scene_id, s.kind, s.split) for s in plan.scenes]))
+
+# %% [markdown]
+# ## 1. A scene
+#
+# A procedural room is a union of rectangles (rectangle, L or U shape) with furniture made of boxes.
+# Every surface has its own random texture cell (value noise, shapes, lines), so nothing repeats and
+# trackers have something to lock on to. The walkable floor (green) keeps 0.3 m from walls and
+# 0.25 m from furniture; the signed distance is analytic.
+
+# %%
+scene = build_scene(plan.scenes[0], config)
+fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+ax[0].imshow(render_preview(scene, None, width=640, height=480))
+ax[0].set_title(
+    f"{scene.scene_id}: {scene.description['shape']}, {len(scene.description['furniture'])} pieces"
+)
+lo = scene.floor.origin
+extent = (
+    lo[0],
+    lo[0] + scene.floor.walkable.shape[1] * scene.floor.cell,
+    lo[1],
+    lo[1] + scene.floor.walkable.shape[0] * scene.floor.cell,
+)
+ax[1].imshow(scene.floor.support * 1.0 + scene.floor.walkable, origin="lower", extent=extent, cmap="Greens")
+ax[1].set_title(f"floor (light) and walkable (dark): {scene.floor.area:.1f} m²")
+ax[2].imshow(scene.mesh.atlas)
+ax[2].set_title(f"texture atlas: {scene.description['surfaces']} unique surfaces")
+for a in ax:
+    a.axis("off")
+plt.show()
+assert scene.floor.area > 3.0
+
+# %% [markdown]
+# ## 2. Run the generator
+#
+# `synthesize` is what `egoego synth` runs. It is deterministic for a seed, resumable (a finished
+# sequence folder is skipped; a half-written one never looks finished) and shardable.
+
+# %%
+report = synthesize(resolve(motions_dir), dataset_dir, config, shard=tuple(int(x) for x in shard.split("/")))
+print(
+    f"written {report.written}, rejected {report.rejected}, skipped (already there) {report.skipped}, {report.seconds:.1f} s"
+)
+print({k: round(v, 2) for k, v in report.timings.items()})
+manifest = load_manifest(dataset_dir)
+assert len(manifest) > 0, "no sequence survived: check the motions and the scenes"
+
+# %% [markdown]
+# ## 3. How a sequence is made: placement, penetration trace, cut
+#
+# The body is a set of points on capsules around the bones (about 1,950 points; SMPL has 6,890
+# vertices). The paper's threshold of 2 on `L_pen = sum |negative SDF|` is rescaled by point density:
+# `2 * (N / A) / (6890 / 1.8 m²)` ≈ 0.58, the same physical penetration (about a 10 x 10 cm patch of
+# skin 5 cm deep). A window is cut at the first frame above it (or leaving the floor), 10 more frames
+# are dropped, and it is kept if 70 frames remain. Up to 10 random placements are tried.
+
+# %%
+cut_rows = [m for m in manifest if m["cut_reason"] == "penetration"] or manifest
+seq = load_sequence(dataset_dir / cut_rows[0]["path"])
+pl = seq.scene["placement"]
+trace = np.array(pl["penetration_trace"])
+rejected = [json.loads(line) for line in (dataset_dir / "rejects.jsonl").read_text().splitlines()]
+placed_rejects = [r for r in rejected if r["reason"].startswith("too_short_after")]
+
+fig, ax = plt.subplots(1, 2, figsize=(14, 3.8))
+ax[0].plot(trace, label="L_pen per frame")
+ax[0].axhline(pl["penetration_threshold"], color="r", ls="--", label="threshold")
+ax[0].axvspan(0, pl["kept_frames"], color="g", alpha=0.1, label=f"kept ({pl['kept_frames']} frames)")
+ax[0].axvline(pl["cut_frame"], color="k", label=f"cut ({pl['cut_reason']})")
+ax[0].set_yscale("symlog", linthresh=0.1)
+ax[0].set_ylim(0, None)
+ax[0].set_title(f"accepted: {seq.motion.name} (try {pl['attempts']})")
+ax[0].set_xlabel("frame")
+ax[0].legend(fontsize=8)
+if placed_rejects:  # replay a rejected window's tries: the unit's own random stream gives the same draws
+    r = placed_rejects[0]
+    unit = next(u for u in plan.units if u.unit_id == r["id"])
+    spec = next(s for s in plan.scenes if s.scene_id == r["scene"])
+    window = MotionClip.load(resolve(motions_dir) / unit.clip).slice(unit.start, unit.stop)
+    tries = list(Placer(build_scene(spec, config), config.placement).attempts(window, unit_rng(config, unit)))
+    for t in tries:
+        ax[1].plot(t.penetration, lw=1)
+    ax[1].axhline(tries[0].threshold, color="r", ls="--")
+    ax[1].set_yscale("symlog", linthresh=0.1)
+    ax[1].set_ylim(0, None)
+    ax[1].set_title(f"rejected: {r['id']} ({len(tries)} tries, best keeps {max(t.cut.keep for t in tries)})")
+    ax[1].set_xlabel("frame")
+    assert max(t.cut.keep for t in tries) == r["kept_frames"]  # the replay reproduces the generator
+plt.show()
+assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
+
+# %% [markdown]
+# ## 4. The ego video
+#
+# Frames from the head camera (OpenCV axes, 90° field of view, at the eyes: 8 cm above and 9 cm in
+# front of the head joint, `T_head_cam` in camera.json), with the metric depth stored next to them.
+
+# %%
+longest = max(
+    (m for m in manifest if m["cut_reason"] == "end"), key=lambda m: m["frames"], default=manifest[0]
+)
+seq = load_sequence(dataset_dir / longest["path"])
+frames, depth = seq.frames(), seq.depth()
+pick = np.linspace(0, len(frames) - 1, grid_frames).astype(int)
+plt.figure(figsize=(15, 5.5))
+plt.imshow(image_grid(frames[pick], cols=grid_frames // 2))
+plt.axis("off")
+plt.title(f"{seq.motion.name}: every {pick[1] - pick[0]}th frame of {len(frames)}")
+plt.show()
+fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+ax[0].imshow(frames[pick[3]])
+ax[1].imshow(depth[pick[3]], cmap="magma")
+ax[1].set_title("depth (m)")
+flow = flow_from_depth(depth[pick[3]], seq.T_world_cam[pick[3]], seq.T_world_cam[pick[3] + 1], seq.camera.K)
+ax[2].imshow(np.linalg.norm(flow, axis=-1), cmap="viridis")
+ax[2].set_title("ground-truth flow to the next frame (px)")
+for a in ax:
+    a.axis("off")
+plt.show()
+assert frames.shape == (seq.motion.num_frames, size, size, 3) and depth.min() > 0
+
+# %% [markdown]
+# ## 5. The third-person view (as the paper's Fig. 4)
+#
+# The body as its capsules at the first, middle and last frame, the head camera's frustums (black
+# edge = top of the image) and its path (green start, red end), for two sequences in different scenes.
+
+# %%
+by_scene = {}
+for m in manifest:
+    by_scene.setdefault(m["scene"], m)
+shown = list(by_scene.values())[:2]
+fig, ax = plt.subplots(1, len(shown), figsize=(8 * len(shown), 6), squeeze=False)
+for a, m in zip(ax[0], shown, strict=True):
+    s = load_sequence(dataset_dir / m["path"])
+    room = build_scene(next(p for p in plan.scenes if p.scene_id == m["scene"]), config)
+    a.imshow(render_preview(room, s.motion, ego_camera=s.camera))
+    a.set_title(f"{m['id']} ({m['split']})")
+    a.axis("off")
+plt.show()
+
+# %% [markdown]
+# ## 6. Dataset statistics
+
+# %%
+stats = json.loads((dataset_dir / "stats.json").read_text())
+print(
+    markdown_table(
+        ("split", "sequences", "frames", "scenes"),
+        [
+            (k, stats[k]["sequences"], stats[k]["frames"], ", ".join(stats[k]["scenes"]))
+            for k in ("train", "test")
+        ]
+        + [("all", stats["sequences"], stats["frames"], len(plan.scenes))],
+    )
+)
+print(markdown_table(("reject reason", "windows"), list(stats["rejects_by_reason"].items())))
+print(markdown_table(("cut reason of kept sequences", "sequences"), list(stats["cut_reasons"].items())))
+lengths = np.array([m["frames"] for m in manifest])
+assert lengths.min() >= 70 and lengths.max() <= 140
+assert not set(stats["train"]["scenes"]) & set(stats["test"]["scenes"]), "test scenes must be unseen"
+assert stats["sequences"] == len(manifest) and stats["frames"] == int(lengths.sum())
+
+# %% [markdown]
+# ## 7. Reproduced vs paper
+#
+# The paper's numbers describe its full ARES; ours are this run's (tiny: a few real clips, a few
+# rooms). The recipe is the same; the scenes, the renderer and the body surface differ (deviations below).
+
+# %%
+paper = {
+    "scenes": 18,
+    "test scenes (unseen)": 5,
+    "frames": 1_664_616,
+    "hours": 15.4,
+    "fps": 30,
+    "image": "224x224",
+}
+ours = {
+    "scenes": len(plan.scenes),
+    "test scenes (unseen)": sum(s.split == "test" for s in plan.scenes),
+    "frames": stats["frames"],
+    "hours": round(stats["hours"], 4),
+    "fps": int(seq.camera.fps),
+    "image": f"{size}x{size}",
+}
+print(markdown_table(("", "paper (ARES)", f"ours ({profile})"), [(k, paper[k], ours[k]) for k in paper]))
+print(
+    "Deviations: procedural rooms (or your meshes) instead of Replica; moderngl/llvmpipe instead of Habitat; "
+    "capsule body (~1950 points) with a density-rescaled threshold instead of SMPL-H vertices; feet put on the "
+    "floor from the window's lowest fifth of frames; kept sequences 70-140 frames (the code: 60-140)."
+)
+
+# %% [markdown]
+# ## 8. The full profile: many scenes, many machines
+#
+# The same command scales by sharding; shards share nothing but the output folder, so a Slurm array
+# (or a loop) runs them, in any order, and an interrupted shard resumes where it stopped:
+#
+# ```bash
+# egoego import /data/AMASS --out data/amass_native            # once: AMASS -> native clips
+# for i in $(seq 0 31); do                                      # or: sbatch --array=0-31 ...
+#   egoego synth --motions data/amass_native --out outputs/full/10_ares_synthesis/dataset \
+#       --scenes 200 --seed 0 --size 224 --shard $i/32 &
+# done; wait
+# egoego synth ... --shard 0/1                                  # re-run: skips everything, rebuilds the index
+# ```
+#
+# Bring real scenes with `--scene-files scene1.ply scene2.glb` (`--floor-label floor` for Replica's
+# `habitat/mesh_semantic.ply` with its `info_semantic.json`, `--up-axis y` for y-up glTF). Then run this
+# notebook with `configs/full/10_ares_synthesis.yaml`: with the same parameters it finds every
+# sequence done and only draws the figures. At about 0.7 s per sequence on 2 cores (bench/bench_synth.py),
+# the paper's ~12,000 sequences take about 2.5 core-hours.
+
+# %%
+record_figures(
+    out,
+    sequences=stats["sequences"],
+    frames=stats["frames"],
+    train_sequences=stats["train"]["sequences"],
+    test_sequences=stats["test"]["sequences"],
+    rejects_by_reason=stats["rejects_by_reason"],
+    scenes=len(plan.scenes),
+    seconds=round(report.seconds, 2),
+)
+
+# %% [markdown]
+# ## Summary
+#
+# * The generator reproduces the ARES recipe: 150-frame windows, floor placement with the official yaws,
+#   the penetration cut (threshold rescaled to our body's point density), 10 frames dropped, at least 70
+#   kept, several tries per window, split by scene with unseen test scenes.
+# * Each sequence folder holds the ego video, depth, camera poses (`T_world_cam`, `T_head_cam`, OpenCV
+#   axes), the ground-truth body in the native clip format and the placement record.
+# * The same call makes the tiny dataset here in seconds and the full one across many machines.

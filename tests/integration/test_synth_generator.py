@@ -1,0 +1,203 @@
+"""The ARES generator end to end on a tiny setting: contents, determinism, resumption, shards, errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from egoego_lib.motion.clip import MotionClip
+from egoego_lib.render.camera import camera_poses
+from egoego_lib.scene.procedural import ProceduralSceneConfig
+from egoego_lib.synth import (
+    SynthConfig,
+    SynthInputError,
+    load_manifest,
+    load_sequence,
+    procedural_walk,
+    synth_command,
+    synthesize,
+)
+
+CONFIG = SynthConfig(
+    seed=3, scenes=3, size=64, procedural=ProceduralSceneConfig(atlas_size=1024, texels_per_metre=50.0)
+)
+
+
+@pytest.fixture(scope="module")
+def motions(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("motions")
+    (root / "sub").mkdir()
+    for name, n, speed, turn in (("a", 190, 0.9, 25.0), ("sub/b", 160, 0.6, -30.0), ("c", 90, 0.4, 60.0)):
+        procedural_walk(n, speed=speed, turn_rate_deg=turn, seed=len(name), name=name).save(
+            root / f"{name}.npz"
+        )
+    return root
+
+
+@pytest.fixture(scope="module")
+def dataset(motions, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ares")
+    report = synthesize(motions, out, CONFIG, progress=False)
+    assert report.written > 0 and report.skipped == 0
+    return out
+
+
+def test_dataset_folder_follows_the_contract(dataset):
+    manifest = load_manifest(dataset)
+    folders = sorted(p.name for p in (dataset / "sequences").iterdir())
+    assert [m["id"] for m in manifest] == folders and len(folders) >= 2
+    for row in manifest:
+        seq = load_sequence(dataset / row["path"])
+        assert {"video", "motion", "camera", "trajectory", "scene", "depth"} <= set(row["files"])
+        assert 70 <= row["frames"] <= 140 and seq.motion.num_frames == row["frames"]
+        assert seq.frames().shape == (row["frames"], 64, 64, 3)
+        assert seq.depth().shape == (row["frames"], 64, 64) and seq.depth().min() > 0
+        cam = json.loads((seq.folder / "camera.json").read_text())
+        assert cam["convention"] == "opencv" and cam["fx"] == pytest.approx(32.0)
+        np.testing.assert_allclose(
+            seq.T_world_cam, camera_poses(seq.motion.joints, seq.motion.rotations), atol=1e-5
+        )
+        placement = seq.scene["placement"]
+        assert placement["accepted"] and placement["kept_frames"] == row["frames"]
+        trace = np.array(placement["penetration_trace"])
+        assert np.all(trace[: row["frames"]] <= placement["penetration_threshold"])
+        assert seq.scene["source"]["frames"] == row["source_frames"]
+        assert seq.motion.joints[..., 2].min() > -0.05  # on the floor of the scene
+    stats = json.loads((dataset / "stats.json").read_text())
+    assert stats["sequences"] == len(manifest) and stats["frames"] == sum(m["frames"] for m in manifest)
+    rejects = [json.loads(line) for line in (dataset / "rejects.jsonl").read_text().splitlines()]
+    assert stats["rejects"] == len(rejects) and all(r["reason"] for r in rejects)
+    # 3 clips -> windows [0,150) [150,190) | [0,150) [150,160) | [0,90): two tails are too short
+    assert stats["sequences"] + stats["rejects"] == 5
+    assert stats["rejects_by_reason"].get("window_too_short") == 2
+
+
+def test_split_is_by_scene(dataset):
+    info = json.loads((dataset / "dataset.json").read_text())
+    splits = {s["scene_id"]: s["split"] for s in info["scenes"]}
+    assert sorted(splits.values()).count("test") == 1  # round(0.25 * 3), at least one
+    for row in load_manifest(dataset):
+        assert row["split"] == splits[row["scene"]]
+
+
+def test_same_seed_same_dataset(dataset, motions, tmp_path):
+    synthesize(motions, tmp_path, CONFIG, progress=False)
+    for row in load_manifest(dataset):
+        a, b = load_sequence(dataset / row["path"]), load_sequence(tmp_path / row["path"])
+        np.testing.assert_array_equal(a.motion.joints, b.motion.joints)
+        np.testing.assert_array_equal(a.frames(), b.frames())
+        np.testing.assert_array_equal(a.depth(), b.depth())
+        for name in ("scene.json", "camera.json"):
+            assert (a.folder / name).read_text() == (b.folder / name).read_text()
+    assert (dataset / "manifest.jsonl").read_text() == (tmp_path / "manifest.jsonl").read_text()
+    other = synthesize(motions, tmp_path / "other", replace(CONFIG, seed=4), progress=False)
+    assert other.stats["frames"] != json.loads((dataset / "stats.json").read_text())["frames"] or [
+        m["id"] for m in load_manifest(tmp_path / "other")
+    ] != [m["id"] for m in load_manifest(dataset)]
+
+
+def test_resume_skips_finished_work_and_clears_half_written_folders(dataset, motions, tmp_path):
+    out = tmp_path / "ds"
+    shutil.copytree(dataset, out)
+    victim = load_manifest(out)[0]["id"]
+    shutil.rmtree(out / "sequences" / victim)
+    stale = out / "sequences" / f".tmp-{victim}-0of1"
+    stale.mkdir()
+    (stale / "video.mp4").write_bytes(b"half")
+    (out / "manifest.jsonl").unlink()
+    report = synthesize(motions, out, CONFIG, progress=False)
+    assert report.written == 1 and report.rejected == 0 and report.skipped == 4
+    assert not stale.exists()
+    assert (out / "manifest.jsonl").read_text() == (dataset / "manifest.jsonl").read_text()
+    np.testing.assert_array_equal(
+        MotionClip.load(out / "sequences" / victim / "motion.npz").joints,
+        MotionClip.load(dataset / "sequences" / victim / "motion.npz").joints,
+    )
+
+
+def test_an_interrupted_sequence_never_looks_finished(motions, tmp_path, monkeypatch):
+    import egoego_lib.synth.sequence as sequence
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sequence, "save_depth", crash)
+    with pytest.raises(KeyboardInterrupt):
+        synthesize(motions, tmp_path, CONFIG, progress=False)
+    assert not any((tmp_path / "sequences").iterdir())  # neither final nor temporary folders
+    monkeypatch.undo()
+    report = synthesize(motions, tmp_path, CONFIG, progress=False)
+    assert report.written == len(load_manifest(tmp_path))
+
+
+def test_shards_together_make_the_whole_dataset(dataset, motions, tmp_path):
+    for i in range(2):
+        synthesize(motions, tmp_path, CONFIG, shard=(i, 2), progress=False)
+    assert (tmp_path / "manifest.jsonl").read_text() == (dataset / "manifest.jsonl").read_text()
+
+
+def test_file_scene_and_command_function(motions, tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    room = trimesh.creation.box(extents=(5.0, 6.0, 2.6))
+    room.apply_translation((0, 0, 1.3))
+    room.invert()
+    path = tmp_path / "room.ply"
+    room.export(path)
+    out = tmp_path / "ds"
+    summary = synth_command(
+        motions, out, scenes=1, seed=1, size=48, scene_files=(path,), flow=True, depth=False, progress=False
+    )
+    manifest = load_manifest(out)
+    assert summary["dataset"]["sequences"] == len(manifest) > 0
+    assert {m["scene_kind"] for m in manifest} <= {"file", "procedural"}
+    info = json.loads((out / "dataset.json").read_text())
+    assert [s["kind"] for s in info["scenes"]] == ["procedural", "file"]
+    seq = out / manifest[0]["path"]
+    assert not (seq / "depth.npz").exists() and "depth" not in manifest[0]["files"]
+    with np.load(seq / "flow.npz") as f:
+        assert f["flow"].shape == (manifest[0]["frames"] - 1, 48, 48, 2)
+        assert np.isfinite(f["flow"]).mean() > 0.99  # a closed room: every pixel has depth
+
+
+def test_bad_inputs_name_the_file(motions, tmp_path):
+    with pytest.raises(SynthInputError, match="nowhere"):
+        synthesize(tmp_path / "nowhere", tmp_path / "o1", CONFIG, progress=False)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SynthInputError, match=r"empty.*no \.npz"):
+        synthesize(tmp_path / "empty", tmp_path / "o2", CONFIG, progress=False)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "corrupt.npz").write_bytes(b"not a zip")
+    with pytest.raises(SynthInputError, match=r"corrupt\.npz"):
+        synthesize(bad, tmp_path / "o3", CONFIG, progress=False)
+    short = tmp_path / "short"
+    short.mkdir()
+    procedural_walk(40).save(short / "tiny.npz")
+    with pytest.raises(SynthInputError, match=r"tiny\.npz.*too short"):
+        synthesize(short, tmp_path / "o4", CONFIG, progress=False)
+    report = synthesize(short, tmp_path / "o4", replace(CONFIG, skip_short=True), progress=False)
+    assert report.stats["rejects_by_reason"] == {"motion_too_short": 1}
+    with pytest.raises(SynthInputError, match="different config_digest"):
+        synthesize(short, tmp_path / "o4", replace(CONFIG, skip_short=True, seed=9), progress=False)
+    with pytest.raises(SynthInputError, match=r"scene\.xyz.*not found"):
+        synthesize(
+            motions,
+            tmp_path / "o5",
+            replace(CONFIG, scene_files=(str(tmp_path / "scene.xyz"),)),
+            progress=False,
+        )
+    (tmp_path / "walls.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n")  # one vertical triangle
+    with pytest.raises(ValueError, match=r"walls\.obj.*no floor"):
+        synthesize(
+            motions,
+            tmp_path / "o7",
+            replace(CONFIG, scene_files=(str(tmp_path / "walls.obj"),)),
+            progress=False,
+        )
+    with pytest.raises(SynthInputError, match="shard"):
+        synth_command(motions, tmp_path / "o6", shard="2/2", progress=False)
