@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 import yaml
 
+from egoego_lib.atomic import write_json_atomic
 from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
 
 NOTEBOOKS = REPO_ROOT / "notebooks"
@@ -27,13 +28,9 @@ Profile = Literal["tiny", "full"]
 def record_figures(out_dir: str | Path, **figures: Any) -> Path:
     """Merge ``figures`` (JSON-serialisable) into ``<out_dir>/figures.json``; returns its path."""
     path = resolve(out_dir) / "figures.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
     current = json.loads(path.read_text()) if path.exists() else {}
     current.update(figures)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(current, indent=1, sort_keys=True, default=float) + "\n")
-    tmp.replace(path)
-    return path
+    return write_json_atomic(path, current, sort_keys=True)
 
 
 def read_figures(out_dir: str | Path) -> dict[str, Any]:

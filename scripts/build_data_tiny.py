@@ -21,12 +21,12 @@ import sys
 import tempfile
 from pathlib import Path
 
+from egoego_lib.atomic import write_jsonl_atomic
 from egoego_lib.motion.importer import (
     ImportOptions,
     clip_qa,
     import_file,
     summarize_index,
-    write_jsonl_atomic,
 )
 from egoego_lib.motion.registry import DATA_TINY
 

@@ -63,6 +63,7 @@ def test_notebooks_import_only_the_library(path: Path):
 TIERS = {
     "conventions": 0,
     "paths": 0,
+    "atomic": 0,
     "geometry": 1,
     "body": 2,
     "motion": 3,

@@ -9,8 +9,6 @@ Files are read with ``allow_pickle=False`` and written atomically (temp file + r
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -18,6 +16,7 @@ from typing import BinaryIO
 
 import numpy as np
 
+from egoego_lib.atomic import atomic_write
 from egoego_lib.body.kinematics import global_to_local, joints_from_global
 from egoego_lib.conventions import FPS, HEAD, NUM_JOINTS
 
@@ -94,25 +93,17 @@ class MotionClip:
     def save(self, path: str | Path) -> Path:
         """Write atomically: a crash never leaves a partial ``.npz`` under the final name."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                write_npz_deterministic(
-                    f,
-                    joints=self.joints,
-                    rotations=self.rotations,
-                    fps=np.float64(self.fps),
-                    name=np.str_(self.name),
-                    source=np.str_(self.source),
-                    licence=np.str_(self.licence),
-                    virtual=self.virtual,
-                )
-            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give them the usual mode
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_write(path, "wb") as f:
+            write_npz_deterministic(
+                f,
+                joints=self.joints,
+                rotations=self.rotations,
+                fps=np.float64(self.fps),
+                name=np.str_(self.name),
+                source=np.str_(self.source),
+                licence=np.str_(self.licence),
+                virtual=self.virtual,
+            )
         return path
 
     @classmethod
@@ -140,12 +131,6 @@ class MotionClip:
             )
         except ClipError as e:
             raise ClipError(f"{path}: {e}") from e
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def write_npz_deterministic(f: BinaryIO, **arrays: np.ndarray) -> None:

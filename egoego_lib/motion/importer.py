@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
-import tempfile
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -21,6 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from egoego_lib.atomic import write_jsonl_atomic
 from egoego_lib.body.skeleton import canonical_skeleton
 from egoego_lib.conventions import FPS, HEAD, NUM_JOINTS
 from egoego_lib.motion.amass import amass_to_canonical, is_amass, read_amass, smplh_leg_length
@@ -269,18 +268,6 @@ def _unique_names(paths: Sequence[Path]) -> list[str]:
         else:
             seen[n] = 0
     return out
-
-
-def write_jsonl_atomic(path: Path, rows: Iterable[dict]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            for row in rows:
-                f.write(json.dumps(row, sort_keys=True) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def read_index(path: Path) -> list[dict]:

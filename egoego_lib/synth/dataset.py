@@ -24,8 +24,6 @@ two or more) are held out as unseen test scenes, as the paper's 5 of 18 Replica 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 import zlib
 from collections import Counter
@@ -35,6 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from egoego_lib.atomic import write_json_atomic, write_jsonl_atomic
 from egoego_lib.scene.mesh_scene import SCENE_SUFFIXES
 from egoego_lib.scene.placement import motion_windows
 from egoego_lib.synth.config import SynthConfig
@@ -205,41 +204,6 @@ def make_plan(motions: Path, config: SynthConfig) -> Plan:
     return Plan(scenes=scenes, units=units, motions=rel_names, input_rejects=input_rejects)
 
 
-# --- files ------------------------------------------------------------------------------------
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-_FILE_MODE = 0o666 & ~_UMASK
-"""Mode of files written through a temporary file (mkstemp makes them 0600)."""
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON under a temporary name, then rename: readers never see half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=False)
-            f.write("\n")
-        os.chmod(tmp, _FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _write_lines_atomic(path: Path, rows: list[dict[str, Any]]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            for row in rows:
-                f.write(json.dumps(row, sort_keys=True) + "\n")
-        os.chmod(tmp, _FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def rebuild_index(out: Path) -> dict[str, Any]:
     """Rewrite manifest.jsonl, rejects.jsonl and stats.json from the finished folders; return the stats."""
     out = Path(out)
@@ -254,8 +218,8 @@ def rebuild_index(out: Path) -> dict[str, Any]:
         rejects = [
             json.loads(p.read_text()) for p in sorted(rej_dir.glob("*.json")) if not p.name.startswith(".")
         ]
-    _write_lines_atomic(out / "manifest.jsonl", manifest)
-    _write_lines_atomic(out / "rejects.jsonl", rejects)
+    write_jsonl_atomic(out / "manifest.jsonl", manifest)
+    write_jsonl_atomic(out / "rejects.jsonl", rejects)
     stats = dataset_stats(manifest, rejects)
     write_json_atomic(out / "stats.json", stats)
     return stats

@@ -1,0 +1,63 @@
+"""Atomic file writes: write under a temporary name in the same folder, then rename.
+
+A crash (or SIGKILL) never leaves a half-written file under the final name, so a reader either
+sees the previous version or the complete new one. Files get the usual mode (``0666 & ~umask``),
+not ``mkstemp``'s 0600.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+FILE_MODE = 0o666 & ~_UMASK
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """``with atomic_write(p, "wb") as f: ...`` writes ``p`` atomically (parents are created)."""
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1, sort_keys: bool = False) -> Path:
+    with atomic_write(path) as f:
+        json.dump(data, f, indent=indent, sort_keys=sort_keys, default=_json_default)
+        f.write("\n")
+    return Path(path)
+
+
+def write_jsonl_atomic(path: str | Path, rows: Iterable[dict[str, Any]]) -> Path:
+    with atomic_write(path) as f:
+        for row in rows:
+            f.write(json.dumps(row, sort_keys=True, default=_json_default) + "\n")
+    return Path(path)
+
+
+def _json_default(value: Any) -> Any:
+    """numpy scalars and arrays, paths: the values our records carry."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
