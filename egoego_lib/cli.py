@@ -16,6 +16,7 @@ from egoego_lib.motion.importer import (
     read_index,
     summarize_index,
 )
+from egoego_lib.slam.command import slam_command
 from egoego_lib.synth.generator import synth_command
 
 
@@ -76,6 +77,7 @@ def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | N
 COMMANDS = {
     "import": import_cmd,
     "synth": synth_command,
+    "slam": slam_command,
     "reproduce": reproduce_cmd,
 }
 

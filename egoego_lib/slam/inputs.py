@@ -1,0 +1,253 @@
+"""What SLAM reads: a video file, a synthetic sequence folder, or a folder of frames; and frame checks.
+
+* **video file** (``.mp4``, ``.mov``, ``.avi``, ``.mkv``, ``.webm``): decoded with imageio-ffmpeg;
+  intrinsics from ``--intrinsics`` or ``--fov``.
+* **sequence folder** (what ``egoego synth`` writes: ``video.mp4`` + ``camera.json``): intrinsics
+  from camera.json, and the ground truth (``camera_trajectory.npz``'s ``T_world_cam``, or
+  ``motion.npz`` + ``T_head_cam``) for evaluation. Read here with numpy + json, not through
+  :mod:`egoego_lib.synth` (which sits above SLAM in the layering).
+* **frames folder**: ``*.png`` / ``*.jpg`` sorted by name; a ``camera.json`` beside them is used if
+  present.
+
+:func:`check_frames` flags black and textureless frames (nothing for features to hold on to); a
+video where every frame is such raises, a few such frames give a :class:`SlamQualityWarning`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from jaxtyping import Float, UInt8
+
+from egoego_lib.conventions import FPS
+from egoego_lib.render.camera import camera_poses
+from egoego_lib.slam.base import SlamInputError, SlamQualityWarning
+from egoego_lib.slam.intrinsics import Intrinsics, resolve_intrinsics
+
+Array = np.ndarray
+
+VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+BLACK_MEAN = 10.0
+"""A frame whose mean grey level (0-255) is below this is black."""
+TEXTURELESS_GRADIENT = 0.5
+"""A frame whose mean gradient magnitude (Sobel (|dx| + |dy|) / 8 after a 3x3 blur, grey levels per
+pixel) is below this is textureless. Rendered ARES frames measure 1.0-4.6 (1.0: a blurred wall 30 cm
+away); a flat grey frame with +-1 noise 0.06."""
+
+
+@dataclass(frozen=True, eq=False)
+class SlamInput:
+    """Frames to track, their intrinsics, and the ground truth when the source has it."""
+
+    frames: UInt8[Array, "T H W 3"]
+    """(T, H, W, 3) uint8 RGB."""
+    intrinsics: Intrinsics
+    fps: float
+    source: Path
+    kind: Literal["video", "sequence", "frames"]
+    T_world_cam: Float[Array, "T 4 4"] | None = None
+    """Ground-truth camera poses (OpenCV camera -> world, metres), if known."""
+    T_head_cam: Float[Array, "4 4"] | None = None
+    """Camera -> head extrinsic, if known (sequence folders)."""
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.frames)
+
+
+@dataclass(frozen=True)
+class FrameCheck:
+    """Per-frame brightness and texture, and which frames are unusable for tracking."""
+
+    mean: Float[Array, " T"]
+    """Mean grey level, 0-255."""
+    texture: Float[Array, " T"]
+    """Mean gradient magnitude, grey levels per pixel."""
+    black: Array
+    """(T,) bool."""
+    textureless: Array
+    """(T,) bool (includes black frames that are also flat)."""
+
+    @property
+    def unusable(self) -> Array:
+        return self.black | self.textureless
+
+
+def _ranges(mask: Array) -> str:
+    idx = np.flatnonzero(mask)
+    if not len(idx):
+        return "none"
+    runs, start = [], idx[0]
+    for a, b in itertools.pairwise(idx):
+        if b != a + 1:
+            runs.append((start, a))
+            start = b
+    runs.append((start, idx[-1]))
+    text = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs[:8])
+    return text + (" ..." if len(runs) > 8 else "")
+
+
+def check_frames(
+    frames: UInt8[Array, "T H W 3"], source: str = "input", raise_if_all: bool = True
+) -> FrameCheck:
+    """Measure every frame; raise if fewer than 2 frames or (``raise_if_all``) if none is usable,
+    warn (:class:`SlamQualityWarning`) naming the unusable frames otherwise."""
+    import cv2
+
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise SlamInputError(
+            f"{source}: frames must be (T, H, W, 3) uint8 RGB, got {frames.dtype} {frames.shape}"
+        )
+    if len(frames) < 2:
+        raise SlamInputError(f"{source}: SLAM needs at least 2 frames, got {len(frames)}")
+    mean = np.empty(len(frames))
+    texture = np.empty(len(frames))
+    for i, f in enumerate(frames):
+        g = cv2.GaussianBlur(cv2.cvtColor(f, cv2.COLOR_RGB2GRAY), (3, 3), 0).astype(np.float32)
+        mean[i] = g.mean()
+        texture[i] = (
+            np.abs(cv2.Sobel(g, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(g, cv2.CV_32F, 0, 1))
+        ).mean() / 8.0
+    check = FrameCheck(mean, texture, mean < BLACK_MEAN, texture < TEXTURELESS_GRADIENT)
+    bad = check.unusable
+    if bad.all() and raise_if_all:
+        raise SlamInputError(
+            f"{source}: every frame is black or textureless (mean grey {mean.mean():.1f}, texture "
+            f"{texture.mean():.2f} < {TEXTURELESS_GRADIENT}): there is nothing to track; check the video"
+        )
+    if bad.any():
+        warnings.warn(
+            f"{source}: {int(bad.sum())} of {len(frames)} frames are black or textureless (frames {_ranges(bad)}); "
+            "SLAM will not register them",
+            SlamQualityWarning,
+            stacklevel=2,
+        )
+    return check
+
+
+def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
+    """Decode a video into (T, H, W, 3) uint8 RGB frames and its frame rate."""
+    import imageio_ffmpeg
+
+    if not path.is_file():
+        raise SlamInputError(f"{path}: no such video file")
+    try:
+        gen = imageio_ffmpeg.read_frames(str(path))
+        meta = gen.__next__()
+        w, h = meta["size"]
+        frames = [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen]
+    except (RuntimeError, OSError, StopIteration, KeyError, ValueError) as e:
+        raise SlamInputError(
+            f"{path}: cannot read this video ({type(e).__name__}: {e}); is it a video file?"
+        ) from None
+    fps = float(meta.get("fps") or FPS)
+    return (np.stack(frames) if frames else np.zeros((0, h, w, 3), np.uint8)), fps
+
+
+def read_frames_folder(folder: Path) -> UInt8[Array, "T H W 3"]:
+    """Images of a folder sorted by name, as RGB; all must have the same size."""
+    import cv2
+
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise SlamInputError(f"{folder}: no video.mp4, camera.json or {'/'.join(IMAGE_SUFFIXES)} images here")
+    frames = []
+    for p in files:
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is None:
+            raise SlamInputError(f"{p}: cannot read this image")
+        if frames and img.shape != frames[0].shape:
+            raise SlamInputError(f"{p}: size {img.shape[1]}x{img.shape[0]} differs from the first frame's")
+        frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+    return np.stack(frames)
+
+
+def _sequence_ground_truth(folder: Path, cam: dict) -> tuple[Array | None, Array | None]:
+    T_head_cam = np.asarray(cam["T_head_cam"], dtype=np.float64) if "T_head_cam" in cam else None
+    traj = folder / str(cam.get("trajectory", "camera_trajectory.npz"))
+    if traj.is_file():
+        with np.load(traj, allow_pickle=False) as data:
+            if "T_world_cam" in data:
+                return np.asarray(data["T_world_cam"], dtype=np.float64), T_head_cam
+    motion = folder / "motion.npz"
+    if motion.is_file() and T_head_cam is not None:
+        with np.load(motion, allow_pickle=False) as data:
+            return camera_poses(data["joints"], data["rotations"], T_head_cam), T_head_cam
+    return None, T_head_cam
+
+
+def load_input(
+    source: str | Path,
+    intrinsics: str | None = None,
+    fov: float | None = None,
+    fps: float | None = None,
+    max_frames: int | None = None,
+    stride: int = 1,
+) -> SlamInput:
+    """Read a video, a sequence folder or a frames folder (see the module docstring).
+
+    ``intrinsics`` (``"fx,fy,cx,cy"``) or ``fov`` (vertical, degrees) override camera.json; a
+    video without either raises ("pass --intrinsics or --fov"). ``stride`` keeps every n-th frame
+    (the frame rate is divided accordingly); ``max_frames`` keeps the first frames after striding.
+    """
+    source = Path(source)
+    if stride < 1:
+        raise SlamInputError(f"stride must be >= 1, got {stride}")
+    cam_json: dict | None = None
+    T_world_cam = T_head_cam = None
+    notes: list[str] = []
+    if source.is_dir():
+        if (source / "camera.json").is_file():
+            cam_json = json.loads((source / "camera.json").read_text())
+        if (source / "video.mp4").is_file():
+            kind: Literal["video", "sequence", "frames"] = "sequence"
+            frames, video_fps = read_video_file(source / "video.mp4")
+            if cam_json is not None:
+                T_world_cam, T_head_cam = _sequence_ground_truth(source, cam_json)
+                video_fps = float(cam_json.get("fps", video_fps))
+        else:
+            kind = "frames"
+            frames, video_fps = (
+                read_frames_folder(source),
+                float(cam_json.get("fps", FPS) if cam_json else FPS),
+            )
+    elif source.is_file():
+        if source.suffix.lower() not in VIDEO_SUFFIXES:
+            raise SlamInputError(f"{source}: not a video ({'/'.join(VIDEO_SUFFIXES)}) nor a folder")
+        kind = "video"
+        frames, video_fps = read_video_file(source)
+    else:
+        raise SlamInputError(f"{source}: no such file or folder")
+    if T_world_cam is not None and len(T_world_cam) != len(frames):
+        notes.append(f"ground truth has {len(T_world_cam)} poses for {len(frames)} frames: not used")
+        T_world_cam = None
+    frames = frames[::stride]
+    if T_world_cam is not None:
+        T_world_cam = T_world_cam[::stride]
+    if max_frames is not None:
+        frames = frames[:max_frames]
+        T_world_cam = None if T_world_cam is None else T_world_cam[:max_frames]
+    if len(frames) < 2:
+        raise SlamInputError(f"{source}: SLAM needs at least 2 frames, got {len(frames)}")
+    h, w = frames.shape[1:3]
+    from_file = Intrinsics.from_camera_json(cam_json, str(source / "camera.json")) if cam_json else None
+    K = resolve_intrinsics(w, h, intrinsics, fov, from_file, source=str(source))
+    return SlamInput(
+        frames=frames,
+        intrinsics=K,
+        fps=float(fps or video_fps) / stride,
+        source=source,
+        kind=kind,
+        T_world_cam=T_world_cam,
+        T_head_cam=T_head_cam,
+        notes=notes,
+    )

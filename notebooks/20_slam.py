@@ -1,0 +1,358 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 20 · Monocular SLAM on the ego video: the camera track up to a similarity
+#
+# EgoEgo's stage 1 starts from a monocular SLAM run on the egocentric video (the paper uses DROID-SLAM,
+# Sec. 3.1): a camera trajectory with an unknown scale and an unknown gravity direction, which GravityNet
+# (gravity) and HeadNet (scale from optical flow) then turn into a metric head track. The raw SLAM track
+# is the **"DROID-SLAM" row of Table 2** and the **first row ("SLAM") of Table 4** (T_head 411 mm on
+# ARES). DROID-SLAM needs a CUDA GPU, so this notebook runs a CPU substitute: pycolmap structure from
+# motion (GLOMAP global mapping, known intrinsics, sequential matching) on the ARES-style test sequences
+# of notebook 10, measures it against the ground-truth camera with evo (ATE after Sim(3), RPE), builds the
+# paper's SLAM head baseline, shows the simulated SLAM that GravityNet trains on, and the dense optical
+# flow (OpenCV DIS) that HeadNet will read.
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from egoego_lib.eval.metrics import o_head, t_head
+from egoego_lib.eval.report import markdown_table
+from egoego_lib.flow import DisFlowConfig, compute_flow, end_point_error, summarize_flow
+from egoego_lib.paths import resolve
+from egoego_lib.render import flow_sequence, load_depth, read_video
+from egoego_lib.render.camera import head_poses
+from egoego_lib.slam import (
+    ColmapBackend,
+    ColmapConfig,
+    SimulatedSlam,
+    SimulatedSlamConfig,
+    evaluate_trajectory,
+    first_frame_aligned_head,
+    plot_evaluation,
+    run_slam,
+)
+from egoego_lib.synth import SynthConfig, load_manifest, load_sequence, synthesize
+from egoego_lib.workbook import record_figures
+
+# %% tags=["parameters"]
+profile = "tiny"
+out_dir = "outputs/tiny/20_slam"
+dataset_dir = ""  # an ARES dataset (egoego synth); empty: make (or reuse) one in out_dir/ares
+motions_dir = "data_tiny/clips"  # used only to make the dataset
+scenes = 4
+seed = 0
+split = "test"  # which sequences to run SLAM on
+max_sequences = 3  # tiny: 3 sequences, about 1 minute on 2 cores
+mapper = "global"  # GLOMAP (incremental runs as a fallback when it registers too few frames)
+max_features = 2048
+overlap = 10
+threads = 2
+reuse_slam = True  # reuse SLAM results cached under out_dir/slam (same backend settings)
+sim_drifts = [0.0, 0.0005, 0.002, 0.005]  # simulated translation drift, metres per frame
+sim_runs = 200  # simulated SLAM runs timed (GravityNet trains on many)
+flow_pairs = 30
+
+# %%
+out = resolve(out_dir)
+data = resolve(dataset_dir) if dataset_dir else out / "ares"
+if not dataset_dir:  # our own copy: made once, then every sequence is found done and reused
+    report = synthesize(
+        resolve(motions_dir), data, SynthConfig(seed=seed, scenes=scenes, skip_short=True), progress=False
+    )
+    print(f"dataset {data}: {report.written} written, {report.skipped} reused ({report.seconds:.1f} s)")
+assert (data / "manifest.jsonl").is_file(), (
+    f"{data}: no ARES dataset here; run notebook 10 (or `egoego synth`) first, or leave dataset_dir empty"
+)
+manifest = load_manifest(data)
+rows = sorted((m for m in manifest if m["split"] == split), key=lambda m: -m["frames"])[:max_sequences]
+assert rows, f"no {split} sequences in {data}"
+backend = ColmapBackend(
+    ColmapConfig(mapper=mapper, max_features=max_features, overlap=overlap, num_threads=threads)
+)
+print(
+    markdown_table(
+        ("sequence", "frames", "scene", "source clip"),
+        [(m["id"], m["frames"], m["scene"], m["source_clip"]) for m in rows],
+    )
+)
+
+# %% [markdown]
+# ## 1. SLAM on one sequence
+#
+# `run_slam` reads the sequence folder (video, intrinsics from camera.json, ground-truth camera poses
+# `T_world_cam = T_world_head @ T_head_cam`), runs the backend and evaluates. The estimate lives in its own
+# frame ("slam"): arbitrary origin, orientation and scale. For the comparison it is aligned to the ground
+# truth by the best similarity (Umeyama, as evo and the official release do); the scale of that alignment
+# (metres per SLAM unit) is what HeadNet has to estimate.
+
+# %%
+runs = {}
+for m in rows:
+    cache = out / "slam" / m["id"] if reuse_slam else None
+    runs[m["id"]] = run_slam(data / m["path"], backend, cache_dir=cache)
+slam_seconds = sum(r.result.timings["total"] for r in runs.values())  # as measured (also when cached)
+first = runs[rows[0]["id"]]
+print({k: v for k, v in first.result.summary().items() if k != "segments"})
+plot_evaluation(
+    first.evaluation, title=rows[0]["id"], fig=plt.figure(figsize=(11, 4.2), layout="constrained")
+)
+plt.show()
+
+# %% [markdown]
+# ## 2. Trajectories of all test sequences vs ground truth
+#
+# Top-down view of the ground truth (black) and the Sim(3)-aligned SLAM track (orange), and the errors
+# over time. Grey bands are frames without a pose in the evaluated segment: frames SLAM could not
+# register (walls filling the view, fast turns) and, when tracking broke, other segments with their own gauge.
+
+# %%
+for m in rows[1:]:
+    ev = runs[m["id"]].evaluation
+    if ev is not None:
+        plot_evaluation(ev, title=m["id"], fig=plt.figure(figsize=(11, 4.2), layout="constrained"))
+        plt.show()
+
+# %% [markdown]
+# ## 3. ATE / RPE table
+#
+# ATE = position rmse after Sim(3) (cm, and % of the path); rotation after the same alignment and after
+# the best constant rotation (a position alignment of a short, nearly planar walk leaves the rotation
+# about the path loosely fixed); RPE over 1 and 10 frames; coverage = share of frames in the evaluated
+# (largest) segment; warnings = what the sanity checks flagged.
+
+# %%
+table = []
+for m in rows:
+    r = runs[m["id"]]
+    e = r.evaluation.metrics if r.evaluation else None
+    table.append(
+        (
+            m["id"],
+            f"{int(r.result.registered.sum())}/{r.result.num_frames}",
+            len(r.result.segments),
+            100 * e.ate_rmse if e else float("nan"),
+            e.ate_percent if e else float("nan"),
+            e.rot_rmse_deg if e else float("nan"),
+            e.rot_aligned_rmse_deg if e else float("nan"),
+            100 * e.rpe_trans[1] if e else float("nan"),
+            e.rpe_rot_deg[1] if e else float("nan"),
+            100 * e.rpe_trans[10] if e else float("nan"),
+            e.coverage if e else 0.0,
+            r.result.timings.get("total", float("nan")),
+            len(r.result.warnings),
+        )
+    )
+headers = (
+    "sequence",
+    "registered",
+    "segments",
+    "ATE cm",
+    "ATE %",
+    "rot °",
+    "rot (rot-aligned) °",
+    "RPE1 cm",
+    "RPE1 °",
+    "RPE10 cm",
+    "coverage",
+    "SLAM s",
+    "warnings",
+)
+print(markdown_table(headers, table))
+evaluated = [runs[m["id"]].evaluation.metrics for m in rows if runs[m["id"]].evaluation]
+mean_ate_cm = float(np.mean([100 * e.ate_rmse for e in evaluated]))
+mean_ate_pct = float(np.mean([e.ate_percent for e in evaluated]))
+for m in rows:
+    for w in runs[m["id"]].result.warnings:
+        print(f"{m['id']}: {w}")
+assert evaluated and mean_ate_pct < 10.0, "SLAM is far off on the tiny test sequences"
+
+# %% [markdown]
+# ## 4. The paper's SLAM head baseline (Table 2 / Table 4, first row)
+#
+# The paper's "SLAM" row takes the DROID-SLAM track as it is (its units taken as metres), moves it to the
+# head and rotates / translates it onto the ground-truth first head pose, then measures O_head (mean
+# Frobenius distance of head rotations) and T_head (mean head position error, mm). "+ oracle scale" uses
+# the ground-truth Sim(3) scale instead (an upper bound for HeadNet's scale; the paper's "+scale" row uses
+# HeadNet's). GravityNet's gravity correction follows in the next notebooks.
+
+# %%
+base_rows = []
+baseline = {"slam": [], "slam_oracle_scale": []}
+for m in rows:
+    r = runs[m["id"]]
+    if r.evaluation is None:
+        continue
+    motion = load_sequence(data / m["path"]).motion
+    gt_head = head_poses(motion.joints, motion.rotations)
+    cells = [m["id"]]
+    for key, s in (("slam", 1.0), ("slam_oracle_scale", r.evaluation.metrics.scale)):
+        frames, T_head = first_frame_aligned_head(
+            r.result.trajectory(), r.input.T_world_cam, r.input.T_head_cam, s
+        )
+        o, t = (
+            o_head(T_head[:, :3, :3], gt_head[frames, :3, :3]),
+            t_head(T_head[:, :3, 3], gt_head[frames, :3, 3]),
+        )
+        baseline[key].append((o, t))
+        cells += [o, t]
+    base_rows.append(cells)
+print(
+    markdown_table(
+        ("sequence", "SLAM O_head", "SLAM T_head mm", "+oracle scale O_head", "+oracle scale T_head mm"),
+        base_rows,
+    )
+)
+slam_t_head = float(np.mean([t for _, t in baseline["slam"]]))
+slam_o_head = float(np.mean([o for o, _ in baseline["slam"]]))
+scaled_t_head = float(np.mean([t for _, t in baseline["slam_oracle_scale"]]))
+
+# %% [markdown]
+# ## 5. Simulated SLAM (what GravityNet trains on)
+#
+# `SimulatedSlam.run_from_poses` takes ground-truth poses and returns a SLAM-like track: drift that
+# accumulates like visual odometry (rotation, translation, a wandering scale), per-frame jitter, and an
+# unknown similarity gauge (uniform rotation, log-uniform scale in [0.1, 10] as the official GravityNet
+# augmentation). The gauge is known (`true_gauge`), so the up vector in the SLAM frame, GravityNet's target,
+# is known too. Below: ATE after Sim(3) as the drift grows, on the same ground truth, and the cost per run.
+
+# %%
+sim_rows = []
+gt_cam = first.input.T_world_cam
+for d in sim_drifts:
+    cfg = SimulatedSlamConfig(translation_drift=d)
+    ev = evaluate_trajectory(SimulatedSlam(cfg).run_from_poses(gt_cam, seed=seed).trajectory(), gt_cam)
+    sim_rows.append(
+        (
+            f"{d:g}",
+            100 * ev.metrics.ate_rmse,
+            ev.metrics.ate_percent,
+            ev.metrics.rpe_rot_deg[1],
+            1 / ev.metrics.scale,
+        )
+    )
+print(
+    markdown_table(
+        ("translation drift m/frame", "ATE cm", "ATE %", "RPE1 °", "recovered gauge scale"), sim_rows
+    )
+)
+sim = SimulatedSlam()
+sims = [sim.run_from_poses(gt_cam, seed=k) for k in range(sim_runs)]
+sim_ms = 1000 * float(np.mean([s.timings["total"] for s in sims]))
+scales = np.array([s.true_gauge.scale for s in sims])
+print(f"{sim_ms:.2f} ms per {len(gt_cam)}-frame run; gauge scales {scales.min():.2f}-{scales.max():.2f}")
+default_ev = evaluate_trajectory(sims[0].trajectory(), gt_cam)
+fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+ax[0].plot(default_ev.p_gt[:, 0], default_ev.p_gt[:, 1], "k-", lw=2, label="ground truth")
+ax[0].plot(default_ev.p_est[:, 0], default_ev.p_est[:, 1], "C2-", label="simulated SLAM (aligned)")
+if first.evaluation is not None:
+    ax[0].plot(
+        first.evaluation.p_est[:, 0], first.evaluation.p_est[:, 1], "C1--", lw=1, label="pycolmap (aligned)"
+    )
+ax[0].set_aspect("equal", adjustable="datalim")
+ax[0].legend(fontsize=8)
+ax[0].set_title(f"{rows[0]['id']}: simulated vs real SLAM")
+ax[1].hist(np.log10(scales), bins=20)
+ax[1].set_xlabel("log10 gauge scale (SLAM units per metre)")
+ax[1].set_title(f"{sim_runs} simulated gauges")
+plt.show()
+assert sim_rows[0][1] < sim_rows[-1][1], "ATE must grow with the drift"
+
+# %% [markdown]
+# ## 6. Optical flow for HeadNet (OpenCV DIS)
+#
+# HeadNet reads optical flow (the paper: RAFT + a frozen ResNet). On a CPU, DIS (MEDIUM preset) computes
+# dense flow between consecutive frames; here it is compared with the exact flow from the renderer's depth
+# and the camera poses (end-point error, pixels), and summarised per pair as a 16 x 16 grid plus global
+# statistics (divergence ~ forward motion, mean flow ~ yaw / pitch), the cheap input of a learned encoder.
+
+# %%
+seq0 = data / rows[0]["path"]
+frames = read_video(seq0 / "video.mp4")[: flow_pairs + 1]
+depth = load_depth(seq0 / "depth.npz")[: flow_pairs + 1]
+flow = compute_flow(frames, DisFlowConfig(progress=False))
+gt_flow = flow_sequence(depth, first.input.T_world_cam[: flow_pairs + 1], first.input.intrinsics.K)
+epe = end_point_error(flow, gt_flow, border=8)
+summary = summarize_flow(flow)
+print(
+    f"DIS medium at {frames.shape[2]}x{frames.shape[1]}; EPE mean {epe.mean():.2f} px, median {np.median(epe):.2f} px (GT flow mean {np.nanmean(np.linalg.norm(gt_flow, axis=-1)):.2f} px)"
+)
+fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+ax[0].imshow(frames[10])
+ax[0].set_title("frame 10")
+ax[1].imshow(np.linalg.norm(flow[10], axis=-1), cmap="viridis")
+ax[1].set_title("DIS flow magnitude (px)")
+ax[2].plot(summary.stat("mean_u") * 100, label="mean u (% width)")
+ax[2].plot(summary.stat("divergence") * 100, label="divergence (x100)")
+ax[2].set_xlabel("frame pair")
+ax[2].legend(fontsize=8)
+ax[2].set_title(f"summaries: {summary.vectors().shape[1]} numbers per pair")
+for a in ax[:2]:
+    a.axis("off")
+plt.show()
+assert np.median(epe) < 1.0
+
+# %% [markdown]
+# ## 7. Reproduced vs paper
+#
+# The paper's SLAM numbers come from DROID-SLAM on real Replica renders; ours from pycolmap on procedural
+# rooms with real mocap. The paper gives no SLAM ATE; the reference point is DROID-SLAM's ATE after Sim(3)
+# on the official demo sequence (reference/EGOEGO_OFFICIAL.md section 6). T_head of the raw SLAM row depends
+# mostly on the arbitrary SLAM scale (ours is ~0.05-0.3 m per unit, DROID's was ~2 on the demo), so it is
+# context, not a target. Our O_head is far below the paper's 0.62: on clean renders the SfM rotations are
+# within about half a degree, while the release reads DROID-SLAM's quaternions in what is likely the wrong
+# order (about 7 degrees of residual on the demo, reference section 6) and runs on real Replica renders.
+
+# %%
+paper = [
+    ("SLAM backend", "DROID-SLAM (CUDA)", "pycolmap 4 GLOMAP (CPU)"),
+    ("SLAM ATE after Sim(3), cm", "4.6 (demo sequence)", f"{mean_ate_cm:.2f} (mean of {len(evaluated)})"),
+    ("SLAM ATE, % of path", "-", f"{mean_ate_pct:.2f}"),
+    ("Table 2/4 'SLAM' O_head (ARES)", "0.62", f"{slam_o_head:.2f}"),
+    ("Table 4 'SLAM' T_head mm (ARES)", "411.33", f"{slam_t_head:.0f}"),
+    ("Table 4 '+scale' T_head mm (ARES)", "325.95 (HeadNet scale)", f"{scaled_t_head:.0f} (oracle scale)"),
+]
+print(markdown_table(("", "paper", f"ours ({profile})"), paper))
+
+# %%
+record_figures(
+    out,
+    slam_sequences=len(rows),
+    slam_mean_ate_cm=round(mean_ate_cm, 3),
+    slam_mean_ate_percent=round(mean_ate_pct, 3),
+    slam_registered_fraction=round(
+        float(np.mean([runs[m["id"]].result.registered_fraction for m in rows])), 3
+    ),
+    slam_seconds=round(slam_seconds, 1),
+    slam_o_head=round(slam_o_head, 3),
+    slam_t_head_mm=round(slam_t_head, 1),
+    slam_oracle_scale_t_head_mm=round(scaled_t_head, 1),
+    sim_ms_per_run=round(sim_ms, 3),
+    sim_ate_percent_by_drift={d: round(p, 3) for d, _, p, _, _ in sim_rows},
+    dis_epe_mean_px=round(float(epe.mean()), 3),
+)
+
+# %% [markdown]
+# ## Summary
+#
+# * pycolmap with known, frozen intrinsics, sequential matching and GLOMAP tracks the ARES-style ego videos
+#   to a few millimetres-centimetres after Sim(3) where the view is textured; where the head faces a wall
+#   from close up, frames are not registered and the track splits into segments with separate gauges,
+#   which the result reports (registered mask, segments, warnings) rather than hiding.
+# * The raw SLAM head track, placed on the first ground-truth head pose as in the paper, is far off in
+#   T_head because its scale is arbitrary: this is what HeadNet's scale and GravityNet's gravity fix.
+# * Simulated SLAM gives GravityNet unlimited training tracks with a known gauge in about a millisecond each.
+# * DIS flow is within a fraction of a pixel of the exact flow; its per-pair summaries feed HeadNet.
+# * Library entry points: `run_slam(sequence_or_video)`, `SlamResult.trajectory()`,
+#   `SimulatedSlam().run_from_poses(T_world_cam)`, `compute_flow` / `flow_summaries`; CLI `egoego slam`.

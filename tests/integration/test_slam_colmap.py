@@ -1,0 +1,106 @@
+"""pycolmap SLAM end to end on a small rendered walk (48 frames, 128 x 128): accuracy, the command
+line, the incremental fallback, and the failure modes (no intrinsics, black video, nothing registered)."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tyro
+
+from egoego_lib.render import HeadCamera, Renderer, camera_poses, write_video
+from egoego_lib.render.camera import T_HEAD_CAM
+from egoego_lib.scene.placement import PlacementConfig, Placer
+from egoego_lib.scene.procedural import make_procedural_scene
+from egoego_lib.slam import (
+    ColmapBackend,
+    ColmapConfig,
+    Intrinsics,
+    SlamError,
+    SlamQualityWarning,
+    Trajectory,
+    evaluate_trajectory,
+    load_input,
+    slam_command,
+)
+from egoego_lib.synth import procedural_walk
+
+N, SIZE = 48, 128
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory) -> Path:
+    """A sequence folder as `egoego synth` writes it (video.mp4, camera.json, camera_trajectory.npz)."""
+    folder = tmp_path_factory.mktemp("seq")
+    scene = make_procedural_scene(5)
+    clip = procedural_walk(90, speed=0.9, turn_rate_deg=20.0, seed=3)
+    placement = Placer(scene, PlacementConfig(window=90, min_frames=N, drop_frames=0)).place(
+        clip, np.random.default_rng(1)
+    )
+    assert placement.accepted
+    placed = placement.apply(clip)
+    T = camera_poses(placed.joints, placed.rotations)[:N]
+    cam = HeadCamera(SIZE, SIZE, 90.0)
+    with Renderer(cam) as r:
+        r.set_scene(scene.mesh)
+        rgb, _ = r.render_many(T)
+    write_video(folder / "video.mp4", rgb)
+    np.savez(folder / "camera_trajectory.npz", T_world_cam=T)
+    (folder / "camera.json").write_text(
+        json.dumps(cam.to_json(T_HEAD_CAM) | {"trajectory": "camera_trajectory.npz"})
+    )
+    return folder
+
+
+def test_the_command_tracks_a_rendered_walk_and_writes_the_trajectory(sequence, tmp_path, capsys):
+    out = tmp_path / "traj.npz"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SlamQualityWarning)  # a clean clip: no quality warning
+        rc = tyro.cli(
+            slam_command, args=[str(sequence), "--out", str(out), "--plot", str(tmp_path / "plot.png")]
+        )
+        assert rc == 0  # parsed as `egoego slam SEQUENCE --out ... --plot ...` will be
+    printed = capsys.readouterr().out
+    assert "ATE (Sim(3)) rmse" in printed
+    traj = Trajectory.load(out)
+    assert traj.frame == "slam" and not traj.scale_known and len(traj) == N
+    summary = json.loads(out.with_suffix(".json").read_text())
+    assert summary["registered"] >= 0.9 * N and summary["warnings"] == [] and summary["mapper"] == "global"
+    m = summary["metrics"]
+    assert m["ate_percent"] < 3.0 and m["rot_aligned_rmse_deg"] < 2.0 and m["rpe_rot_deg"]["1"] < 1.0
+    assert (tmp_path / "plot.png").stat().st_size > 10_000
+    ev = evaluate_trajectory(traj, load_input(sequence).T_world_cam)  # the file gives the printed numbers
+    np.testing.assert_allclose(ev.metrics.ate_rmse, m["ate_rmse"], rtol=1e-9)
+
+
+def test_the_incremental_fallback_runs_when_global_registers_too_few(sequence):
+    inp = load_input(sequence, max_frames=30)
+    cfg = ColmapConfig(fallback_below=1.01, num_threads=1)  # always "too few": force the fallback
+    result = ColmapBackend(cfg).run(inp.frames, inp.intrinsics)
+    fb = result.diagnostics["fallback"]
+    assert fb is not None and {"global_registered", "incremental_registered", "kept"} <= set(fb)
+    assert "map_incremental" in result.timings and result.registered.mean() > 0.8
+    for params in result.diagnostics["camera_params_after"]:  # known intrinsics stayed frozen
+        np.testing.assert_allclose(
+            params, [inp.intrinsics.fx, inp.intrinsics.fy, inp.intrinsics.cx, inp.intrinsics.cy]
+        )
+    assert len(result.points) > 50 and result.points.shape[1] == 3
+
+
+def test_failures_exit_non_zero_with_a_message(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    noise = write_video(tmp_path / "noise.mp4", rng.integers(0, 255, (8, 64, 64, 3), dtype=np.uint8))
+    assert slam_command(noise, tmp_path / "a.npz") == 2
+    assert "pass --intrinsics" in capsys.readouterr().err
+    assert slam_command(noise, tmp_path / "a.npz", fov=60.0) == 3  # independent noise frames: nothing matches
+    assert "SLAM failed" in capsys.readouterr().err
+    black = write_video(tmp_path / "black.mp4", np.zeros((8, 64, 64, 3), np.uint8))
+    assert slam_command(black, tmp_path / "b.npz", fov=60.0) == 2
+    assert "nothing to track" in capsys.readouterr().err
+    assert not (tmp_path / "a.npz").exists() and not (tmp_path / "b.npz").exists()
+    with pytest.raises(SlamError):
+        frames = rng.integers(0, 255, (6, 64, 64, 3), dtype=np.uint8)
+        ColmapBackend().run(frames, Intrinsics.from_fov(60.0, 64, 64))
