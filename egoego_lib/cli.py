@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Literal
 
 import tyro
 
+from egoego_lib.eval.stage2 import evaluate_stage2_command
 from egoego_lib.motion.importer import (
     UNSPECIFIED_LICENCE,
     ImportOptions,
@@ -18,6 +20,7 @@ from egoego_lib.motion.importer import (
 )
 from egoego_lib.slam.command import slam_command
 from egoego_lib.synth.generator import synth_command
+from egoego_lib.train.command import train_command
 
 
 def import_cmd(
@@ -74,16 +77,35 @@ def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | N
     return 0 if runs and all(r.status == "ok" for r in runs) else 1
 
 
-COMMANDS = {
+COMMANDS: dict[str, Callable[..., object]] = {
     "import": import_cmd,
     "synth": synth_command,
     "slam": slam_command,
+    "train": train_command,
     "reproduce": reproduce_cmd,
 }
+GROUPS: dict[str, dict[str, Callable[..., object]]] = {
+    "evaluate": {"stage2": evaluate_stage2_command},
+}
+"""Two-word commands (``egoego evaluate stage2 ...``)."""
+
+
+def _group_help(name: str) -> Callable[[], int]:
+    def show() -> int:
+        print(f"usage: egoego {name} {{{','.join(GROUPS[name])}}} ...", file=sys.stderr)
+        return 2
+
+    show.__doc__ = f"{name.capitalize()}: {', '.join(GROUPS[name])} (see `egoego {name} --help`)."
+    return show
 
 
 def main(argv: list[str] | None = None) -> None:
-    rc = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv, prog="egoego")
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args and args[0] in GROUPS:
+        rc = tyro.extras.subcommand_cli_from_dict(GROUPS[args[0]], args=args[1:], prog=f"egoego {args[0]}")
+    else:
+        commands = {**COMMANDS, **{g: _group_help(g) for g in GROUPS}}
+        rc = tyro.extras.subcommand_cli_from_dict(commands, args=args, prog="egoego")
     raise SystemExit(rc if isinstance(rc, int) else 0)
 
 

@@ -1,0 +1,100 @@
+"""Model configs as one tagged union, built into modules, and (de)serialized to plain JSON dicts so a
+checkpoint can carry its config and rebuild its model."""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_hints
+
+from torch import nn
+
+from egoego_lib.models.baselines import AvatarPoserConfig, AvatarPoserHead, KinpolyHead, KinpolyHeadConfig
+from egoego_lib.models.denoiser import DenoiserConfig
+from egoego_lib.models.diffusion import DiffusionModelConfig, HeadDiffusion
+
+ModelKind = Literal["diffusion", "avatarposer", "kinpoly_head"]
+ModelConfig = DiffusionModelConfig | AvatarPoserConfig | KinpolyHeadConfig
+MODEL_CONFIGS: dict[str, type] = {
+    "diffusion": DiffusionModelConfig,
+    "avatarposer": AvatarPoserConfig,
+    "kinpoly_head": KinpolyHeadConfig,
+}
+
+
+def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConfig:
+    """The ``paper`` (official sizes) or ``tiny`` (minutes on 2 CPU cores) config of a model."""
+    if kind == "diffusion":
+        return DiffusionModelConfig(denoiser=DenoiserConfig.preset(preset))
+    if kind == "avatarposer":
+        return AvatarPoserConfig.preset(preset)
+    if kind == "kinpoly_head":
+        return KinpolyHeadConfig.preset(preset)
+    raise ValueError(f"unknown model kind {kind!r}; choose one of {sorted(MODEL_CONFIGS)}")
+
+
+def build_model(config: ModelConfig) -> nn.Module:
+    if isinstance(config, DiffusionModelConfig):
+        return HeadDiffusion(config)
+    if isinstance(config, AvatarPoserConfig):
+        return AvatarPoserHead(config)
+    if isinstance(config, KinpolyHeadConfig):
+        return KinpolyHead(config)
+    raise TypeError(f"not a model config: {type(config).__name__}")
+
+
+def num_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+# --- plain-dict (de)serialization of frozen dataclasses -----------------------------------------------
+T = TypeVar("T")
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a (nested) dataclass; tuples become lists."""
+    return dataclasses.asdict(config)
+
+
+def from_dict(cls: type[T], data: dict[str, Any], where: str = "config") -> T:
+    """Rebuild a (nested) dataclass; unknown keys are an error that names them, missing keys take defaults."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping for {cls.__name__}, got {type(data).__name__}")
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown} for {cls.__name__} (known: {sorted(names)})")
+    kwargs = {k: _value(hints[k], v, f"{where}.{k}") for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def model_config_from_dict(data: dict[str, Any], where: str = "model") -> ModelConfig:
+    kind = data.get("kind")
+    if kind not in MODEL_CONFIGS:
+        raise ValueError(f"{where}.kind: {kind!r} is not one of {sorted(MODEL_CONFIGS)}")
+    return from_dict(MODEL_CONFIGS[kind], data, where)
+
+
+def _value(tp: Any, v: Any, where: str) -> Any:
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return from_dict(tp, v, where)  # type: ignore[arg-type]
+    if origin in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if v is None:
+            return None
+        dcs = [a for a in args if dataclasses.is_dataclass(a)]
+        if dcs and isinstance(v, dict):
+            if "kind" in v and v["kind"] in MODEL_CONFIGS:
+                return model_config_from_dict(v, where)
+            return from_dict(dcs[0], v, where)  # type: ignore[arg-type]
+        return _value(args[0], v, where) if len(args) == 1 else v
+    if origin is tuple and isinstance(v, list | tuple):
+        args = get_args(tp)
+        inner = args[0] if args else typing.Any
+        return tuple(_value(inner, x, where) for x in v)
+    if origin is Literal and v not in get_args(tp):
+        raise ValueError(f"{where}: {v!r} is not one of {get_args(tp)}")
+    return v

@@ -1,0 +1,100 @@
+"""The head-conditioned denoiser of the official release (egoego/model/transformer_cond_diffusion_model.py,
+``TransformerDiffusionModel``; ``reference/EGOEGO_OFFICIAL.md`` section 3).
+
+Input per frame: ``[x_t (198) | x_cond (198)]`` through a kernel-1 convolution (a Linear) to ``d_model``;
+the diffusion step goes through sinusoid(64) -> Linear -> GELU -> Linear and is **prepended as an extra
+token**; fixed sinusoidal positions 1 .. T+1 (0 is the official padding index); a bidirectional
+self-attention stack; token 0 dropped; Linear ``d_model -> 198``. The network predicts x0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from jaxtyping import Bool, Float, Int
+from torch import Tensor, nn
+
+from egoego_lib.conventions import POSE_DIMS, WINDOW
+from egoego_lib.models.common import sinusoidal_embedding
+from egoego_lib.models.transformer import SelfAttentionStack
+
+Preset = Literal["paper", "tiny"]
+
+
+@dataclass(frozen=True)
+class DenoiserConfig:
+    """Sizes of the denoiser. ``paper`` is the official default (~11.0 M parameters); ``tiny`` trains in
+    minutes on 2 CPU cores."""
+
+    n_layers: int = 4
+    """Self-attention layers (official 4)."""
+    n_heads: int = 4
+    """Attention heads (official 4)."""
+    d_k: int = 256
+    """Width of each head's queries/keys/values (official 256, so attention runs at n_heads * d_k)."""
+    d_model: int = 512
+    """Token width (official 512)."""
+    d_ff: int = 512
+    """Hidden width of the position-wise feed-forward (official d_inner 512)."""
+    dropout: float = 0.1
+    """Dropout in attention and feed-forward (official 0.1; its RNG costs ~40 % of a CPU step)."""
+    time_embed_dim: int = 64
+    """Sinusoid width of the diffusion-step embedding (official 64)."""
+    time_hidden: int = 256
+    """Hidden width of the step-embedding MLP (official 256)."""
+    max_frames: int = WINDOW
+    """Longest window the positional table covers (official max_timesteps 120, table of 122)."""
+
+    @classmethod
+    def preset(cls, name: Preset) -> DenoiserConfig:
+        if name == "paper":
+            return cls()
+        return cls(n_layers=2, n_heads=4, d_k=48, d_model=192, d_ff=384, dropout=0.0, time_hidden=192)
+
+    @property
+    def attention_width(self) -> int:
+        return self.n_heads * self.d_k
+
+
+class HeadConditionedDenoiser(nn.Module):
+    positions: Tensor
+
+    def __init__(self, config: DenoiserConfig) -> None:
+        super().__init__()
+        self.config = c = config
+        self.input = nn.Linear(2 * POSE_DIMS, c.d_model)
+        self.time_mlp = nn.Sequential(
+            nn.Linear(c.time_embed_dim, c.time_hidden), nn.GELU(), nn.Linear(c.time_hidden, c.d_model)
+        )
+        # Fixed table, positions 0 .. max_frames + 1 (index 0 = padding, as the official table).
+        self.register_buffer(
+            "positions", sinusoidal_embedding(torch.arange(c.max_frames + 2), c.d_model), persistent=False
+        )
+        self.stack = SelfAttentionStack(c.n_layers, c.d_model, c.n_heads, c.d_k, c.d_ff, c.dropout)
+        self.output = nn.Linear(c.d_model, POSE_DIMS)
+
+    def forward(
+        self,
+        x_t: Float[Tensor, "B T 198"],
+        t: Int[Tensor, " B"],
+        x_cond: Float[Tensor, "B T 198"],
+        valid: Bool[Tensor, "B T"],
+    ) -> Float[Tensor, "B T 198"]:
+        B, T, D = x_t.shape
+        if D != POSE_DIMS or x_cond.shape != x_t.shape or valid.shape != (B, T):
+            raise ValueError(f"denoiser inputs: x_t {x_t.shape}, x_cond {x_cond.shape}, valid {valid.shape}")
+        if T > self.config.max_frames:
+            raise ValueError(f"window of {T} frames exceeds max_frames={self.config.max_frames}")
+        frames = self.input(torch.cat([x_t, x_cond], dim=-1))
+        step = self.time_mlp(sinusoidal_embedding(t, self.config.time_embed_dim))[:, None]
+        tokens = torch.cat([step.to(frames.dtype), frames], dim=1) + self.positions[1 : T + 2].to(
+            frames.dtype
+        )
+        assert tokens.shape == (B, T + 1, self.config.d_model)
+        token_valid = torch.cat([torch.ones(B, 1, dtype=torch.bool, device=valid.device), valid], dim=1)
+        h = self.stack(tokens, token_valid)
+        out = self.output(h[:, 1:])
+        assert out.shape == (B, T, POSE_DIMS)
+        return out

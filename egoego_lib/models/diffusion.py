@@ -1,0 +1,226 @@
+"""Conditional Gaussian diffusion over 120-frame motion windows (official ``CondGaussianDiffusion``;
+``reference/EGOEGO_OFFICIAL.md`` sections 4 and 5).
+
+Training: cosine schedule (s = 0.008, betas clipped at 0.999), 1000 steps, t ~ U{0 .. 999}, the denoiser
+predicts x0, L1 loss on all 198 dims. The condition tensor holds the clean head dims and fresh N(0, 1)
+noise on every other dim (official ``p_losses``).
+
+Sampling: ancestral DDPM over all steps (the paper) or DDIM over ``k`` evenly spaced steps (Song et al.
+2021; a deviation the paper does not use); the predicted x0 is clamped to [-1, 1] at every step. A
+``prefix`` (the frames a previous window already decided) is written into the first frames after every
+step, as the release's sliding-window sampler does (``clean``), or noised to the current step
+(``noised``, RePaint-style).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import torch
+from jaxtyping import Bool, Float, Int
+from torch import Tensor, nn
+
+from egoego_lib.conventions import POSE_DIMS
+from egoego_lib.models.common import StepRandom, head_mask
+from egoego_lib.models.denoiser import DenoiserConfig, HeadConditionedDenoiser
+
+
+@dataclass(frozen=True)
+class DiffusionConfig:
+    """The forward process and the training objective."""
+
+    timesteps: int = 1000
+    """Diffusion steps (official 1000)."""
+    schedule: Literal["cosine", "linear"] = "cosine"
+    """Beta schedule (official cosine; linear exists in the release but is unused)."""
+    cosine_s: float = 0.008
+    """Offset of the cosine schedule (official 0.008)."""
+    loss: Literal["l1", "l2"] = "l1"
+    """Element-wise loss between predicted and true x0 (official L1)."""
+    cond_fill: Literal["noise", "zeros"] = "noise"
+    """What the condition tensor holds off the head dims: fresh N(0, 1) noise (official) or zeros."""
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """How a window is sampled."""
+
+    method: Literal["ddpm", "ddim"] = "ddpm"
+    """Ancestral DDPM over every step (the paper) or DDIM over ``steps`` steps."""
+    steps: int = 50
+    """DDIM steps (ignored by DDPM, which always takes all ``timesteps``)."""
+    eta: float = 0.0
+    """DDIM stochasticity (0 = deterministic given x_T, 1 = DDPM-like variance)."""
+    clip_x0: bool = True
+    """Clamp the predicted x0 to [-1, 1] at every step (official ``clip_denoised=True``)."""
+    prefix: Literal["clean", "noised"] = "clean"
+    """How known prefix frames are written back after each step (official: clean values)."""
+
+    @property
+    def num_evaluations(self) -> int | None:
+        """Denoiser evaluations per window (None = the schedule's timesteps)."""
+        return self.steps if self.method == "ddim" else None
+
+
+@dataclass(frozen=True)
+class DiffusionModelConfig:
+    """EgoEgo's stage-2 model: denoiser + diffusion process."""
+
+    kind: Literal["diffusion"] = "diffusion"
+    """Tag of the model in serialized configs."""
+    denoiser: DenoiserConfig = field(default_factory=DenoiserConfig)
+    """The network (sizes; ``DenoiserConfig.preset``)."""
+    diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
+    """The forward process and the loss."""
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    """Default sampler when the caller does not choose one."""
+
+
+def beta_schedule(config: DiffusionConfig) -> Float[Tensor, " T"]:
+    T = config.timesteps
+    if config.schedule == "linear":
+        scale = 1000 / T
+        return torch.linspace(scale * 1e-4, scale * 0.02, T, dtype=torch.float64)
+    x = torch.linspace(0, T, T + 1, dtype=torch.float64)
+    ac = torch.cos(((x / T) + config.cosine_s) / (1 + config.cosine_s) * math.pi * 0.5) ** 2
+    ac = ac / ac[0]
+    return torch.clip(1 - ac[1:] / ac[:-1], 0, 0.999)
+
+
+def ddim_timesteps(timesteps: int, steps: int) -> list[int]:
+    """``steps`` evenly spaced diffusion steps from ``timesteps - 1`` down to 0 (both included)."""
+    if not 1 <= steps <= timesteps:
+        raise ValueError(f"DDIM steps must be in 1 .. {timesteps}, got {steps}")
+    if steps == 1:
+        return [timesteps - 1]
+    return sorted({round(v) for v in torch.linspace(0, timesteps - 1, steps).tolist()}, reverse=True)
+
+
+class HeadDiffusion(nn.Module):
+    """Denoiser + schedule: training loss and samplers in the normalized, canonical window space."""
+
+    stochastic = True
+    betas: Tensor
+    alphas_cumprod: Tensor
+    sqrt_ac: Tensor
+    sqrt_one_minus_ac: Tensor
+    post_log_var: Tensor
+    post_coef_x0: Tensor
+    post_coef_xt: Tensor
+    cond_mask: Tensor
+
+    def __init__(self, config: DiffusionModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.denoiser = HeadConditionedDenoiser(config.denoiser)
+        betas = beta_schedule(config.diffusion)
+        alphas = 1.0 - betas
+        ac = torch.cumprod(alphas, 0)
+        ac_prev = torch.cat([torch.ones(1, dtype=torch.float64), ac[:-1]])
+        post_var = betas * (1 - ac_prev) / (1 - ac)
+        tables = {
+            "betas": betas,
+            "alphas_cumprod": ac,
+            "sqrt_ac": ac.sqrt(),
+            "sqrt_one_minus_ac": (1 - ac).sqrt(),
+            "post_log_var": post_var.clamp(min=1e-20).log(),
+            "post_coef_x0": betas * ac_prev.sqrt() / (1 - ac),
+            "post_coef_xt": (1 - ac_prev) * alphas.sqrt() / (1 - ac),
+        }
+        for name, value in tables.items():
+            self.register_buffer(name, value.float(), persistent=False)
+        self.register_buffer("cond_mask", head_mask(), persistent=False)
+
+    @property
+    def timesteps(self) -> int:
+        return self.config.diffusion.timesteps
+
+    # --- pieces ------------------------------------------------------------------------------------
+    def _at(self, table: Tensor, t: Int[Tensor, " B"]) -> Float[Tensor, "B 1 1"]:
+        return table[t][:, None, None]
+
+    def q_sample(
+        self, x0: Float[Tensor, "B T D"], t: Int[Tensor, " B"], noise: Float[Tensor, "B T D"]
+    ) -> Float[Tensor, "B T D"]:
+        return self._at(self.sqrt_ac, t) * x0 + self._at(self.sqrt_one_minus_ac, t) * noise
+
+    def condition(self, cond: Float[Tensor, "B T 198"], noise: Float[Tensor, "B T 198"] | None) -> Tensor:
+        """Head dims from ``cond``; elsewhere noise (official) or zeros."""
+        fill = (
+            torch.zeros_like(cond) if noise is None or self.config.diffusion.cond_fill == "zeros" else noise
+        )
+        return cond * self.cond_mask + fill * (1.0 - self.cond_mask)
+
+    # --- training ------------------------------------------------------------------------------------
+    def loss_terms(
+        self, x0: Float[Tensor, "B T 198"], valid: Bool[Tensor, "B T"], rng: StepRandom
+    ) -> Float[Tensor, "B T 198"]:
+        T = x0.shape[1]
+        t = rng.randint(self.timesteps).to(x0.device)
+        noise = rng.randn(T, POSE_DIMS).to(x0.device)
+        cond_noise = rng.randn(T, POSE_DIMS).to(x0.device)
+        x_t = self.q_sample(x0, t, noise)
+        pred = self.denoiser(x_t, t, self.condition(x0, cond_noise), valid)
+        diff = pred.float() - x0
+        return diff.abs() if self.config.diffusion.loss == "l1" else diff.square()
+
+    # --- sampling ------------------------------------------------------------------------------------
+    @torch.no_grad()
+    def predict(
+        self,
+        cond: Float[Tensor, "B T 198"],
+        valid: Bool[Tensor, "B T"],
+        prefix: Float[Tensor, "B K 198"] | None = None,
+        generator: torch.Generator | None = None,
+        sampler: SamplerConfig | None = None,
+    ) -> Float[Tensor, "B T 198"]:
+        s = sampler or self.config.sampler
+        B, T, D = cond.shape
+        assert D == POSE_DIMS and valid.shape == (B, T)
+        K = 0 if prefix is None else prefix.shape[1]
+        assert prefix is None or prefix.shape == (B, K, D)
+
+        def randn() -> Tensor:
+            return torch.randn((B, T, D), generator=generator).to(cond.device)
+
+        def write_prefix(x: Tensor, t_next: int) -> Tensor:
+            if prefix is None:
+                return x
+            x = x.clone()
+            if t_next < 0 or s.prefix == "clean":
+                x[:, :K] = prefix
+            else:
+                tt = torch.full((B,), t_next, dtype=torch.long, device=cond.device)
+                x[:, :K] = self.q_sample(prefix, tt, randn()[:, :K])
+            return x
+
+        def x0_hat(x: Tensor, t: int) -> Tensor:
+            tt = torch.full((B,), t, dtype=torch.long, device=cond.device)
+            out = self.denoiser(x, tt, self.condition(cond, randn()), valid).float()
+            return out.clamp(-1.0, 1.0) if s.clip_x0 else out
+
+        x = write_prefix(randn(), self.timesteps - 1)
+        if s.method == "ddpm":
+            for t in range(self.timesteps - 1, -1, -1):
+                x0 = x0_hat(x, t)
+                mean = self.post_coef_x0[t] * x0 + self.post_coef_xt[t] * x
+                x = mean + (torch.exp(0.5 * self.post_log_var[t]) * randn() if t > 0 else 0.0)
+                x = write_prefix(x, t - 1)
+        else:
+            steps = ddim_timesteps(self.timesteps, s.steps)
+            for i, t in enumerate(steps):
+                x0 = x0_hat(x, t)
+                t_next = steps[i + 1] if i + 1 < len(steps) else -1
+                if t_next < 0:
+                    x = x0
+                else:
+                    a_t, a_n = self.alphas_cumprod[t], self.alphas_cumprod[t_next]
+                    eps = (x - a_t.sqrt() * x0) / (1 - a_t).sqrt()
+                    sigma = s.eta * ((1 - a_n) / (1 - a_t) * (1 - a_t / a_n)).sqrt()
+                    x = a_n.sqrt() * x0 + (1 - a_n - sigma**2).clamp(min=0).sqrt() * eps
+                    if s.eta > 0:
+                        x = x + sigma * randn()
+                x = write_prefix(x, t_next)
+        return x

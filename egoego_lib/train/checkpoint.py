@@ -1,0 +1,168 @@
+"""Checkpoints that carry everything needed to resume or to use a run: weights, EMA weights, optimiser,
+step, loss curve, the resolved config, the normalizer, provenance and RNG states.
+
+Writes are atomic (temporary file in the same folder, fsync, ``os.replace``), so a run killed at any
+moment leaves either the previous checkpoint or the new one, never half a file. Loading is strict: a
+state dict that does not match the model named by the config raises an error listing the missing and
+unexpected keys.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from egoego_lib.body.representation import MinMaxNormalizer
+from egoego_lib.models import build_model
+from egoego_lib.paths import resolve
+from egoego_lib.train.config import TrainConfig
+
+FORMAT = "egoego_lib.stage2-checkpoint/1"
+LAST = "last.pt"
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, unreadable or does not match its model; the message says which and why."""
+
+
+def atomic_save(obj: Any, path: Path) -> Path:
+    """``torch.save`` to a temporary file next to ``path``, fsync, then rename over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def rng_state() -> dict[str, Any]:
+    """The global torch generator (dropout); data order and diffusion noise are keyed by (seed, step) and
+    need no state. The library never draws from numpy's or Python's global generators."""
+    return {"torch": torch.get_rng_state()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+
+
+def normalizer_to_dict(n: MinMaxNormalizer) -> dict[str, list[float]]:
+    return {"pos_min": n.pos_min.tolist(), "pos_max": n.pos_max.tolist()}
+
+
+def normalizer_from_dict(d: dict[str, list[float]]) -> MinMaxNormalizer:
+    return MinMaxNormalizer(
+        np.asarray(d["pos_min"], dtype=np.float64), np.asarray(d["pos_max"], dtype=np.float64)
+    )
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    path = resolve(path)
+    if path.is_dir():
+        path = path / LAST
+    if not path.exists():
+        raise CheckpointError(
+            f"{path}: no checkpoint here (train one with `egoego train ... --out {path.parent}`)"
+        )
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # a truncated or foreign file: say so, with the path
+        raise CheckpointError(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not an egoego_lib stage-2 checkpoint (format {FORMAT!r} expected)")
+    ckpt["path"] = str(path)
+    return ckpt
+
+
+def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], where: str) -> None:
+    """``load_state_dict(strict=True)`` with an error that names every missing, unexpected or misshapen key."""
+    own = module.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    shapes = sorted(k for k in set(own) & set(state) if own[k].shape != state[k].shape)
+    if missing or unexpected or shapes:
+        parts = []
+        if missing:
+            parts.append(f"missing keys {missing}")
+        if unexpected:
+            parts.append(f"unexpected keys {unexpected}")
+        if shapes:
+            parts.append(
+                "shape mismatch "
+                + ", ".join(f"{k}: {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in shapes)
+            )
+        raise CheckpointError(
+            f"{where}: weights do not match the model of its config: {'; '.join(parts)}. "
+            "Was the checkpoint written by another model config or version?"
+        )
+    module.load_state_dict(state, strict=True)
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedRun:
+    """A trained stage-2 model ready for inference."""
+
+    model: nn.Module
+    """In eval mode (EMA weights unless asked otherwise)."""
+    config: TrainConfig
+    normalizer: MinMaxNormalizer
+    step: int
+    path: Path
+    provenance: dict[str, Any]
+    history: list[dict[str, float]]
+
+    @property
+    def name(self) -> str:
+        return self.config.kind
+
+
+def load_run(run: str | Path, use_ema: bool = True) -> LoadedRun:
+    """Model + normalizer + config of a run folder (its ``last.pt``) or of a checkpoint file."""
+    ckpt = read_checkpoint(run)
+    where = ckpt["path"]
+    try:
+        config = TrainConfig.from_dict(ckpt["config"])
+    except (KeyError, ValueError) as e:
+        raise CheckpointError(f"{where}: its config cannot be read ({e})") from e
+    model = build_model(config.model)
+    load_state_strict(
+        model, ckpt["ema" if use_ema else "model"], f"{where} [{'ema' if use_ema else 'model'}]"
+    )
+    model.eval()
+    return LoadedRun(
+        model=model,
+        config=config,
+        normalizer=normalizer_from_dict(ckpt["normalizer"]),
+        step=int(ckpt["step"]),
+        path=Path(where),
+        provenance=ckpt.get("provenance", {}),
+        history=list(ckpt.get("history", [])),
+    )
+
+
+def write_run_json(
+    run_dir: Path, config: TrainConfig, normalizer: MinMaxNormalizer, provenance: dict
+) -> None:
+    """``run_dir/config.json``: the resolved config, the normalizer and provenance, for people and tools."""
+    doc = {"config": config.to_dict(), "normalizer": normalizer_to_dict(normalizer), "provenance": provenance}
+    atomic_write_text(run_dir / "config.json", json.dumps(doc, indent=1) + "\n")

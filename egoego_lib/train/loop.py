@@ -1,0 +1,245 @@
+"""One training loop for every stage-2 model (diffusion, AvatarPoser-head, Kinpoly-Head).
+
+* Deterministic: the batch of step s depends only on (seed, s) (:func:`~egoego_lib.train.data.batch_indices`)
+  and so does the diffusion noise (:class:`~egoego_lib.models.StepRandom`); weights, EMA, optimiser, loss
+  curve and RNG states are checkpointed, so a run killed (even with SIGKILL) and restarted with the same
+  command resumes from its last checkpoint and ends where an uninterrupted run ends.
+* Scale-out: under ``torchrun --nproc_per_node N`` every process takes 1/N of each global batch and
+  DDP averages the gradients; the loss is normalised by the global batch's frame count, so N processes
+  compute the gradient of the same global loss as one process would.
+* Outputs in the run folder: ``last.pt`` (atomic), ``config.json``, ``git.diff``, ``loss.jsonl``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from tqdm.auto import tqdm
+
+from egoego_lib.conventions import POSE_DIMS
+from egoego_lib.models import StepRandom, build_model, num_parameters
+from egoego_lib.paths import resolve
+from egoego_lib.train.checkpoint import (
+    FORMAT,
+    LAST,
+    CheckpointError,
+    atomic_save,
+    atomic_write_text,
+    load_state_strict,
+    normalizer_from_dict,
+    normalizer_to_dict,
+    read_checkpoint,
+    rng_state,
+    set_rng_state,
+    write_run_json,
+)
+from egoego_lib.train.config import TrainConfig
+from egoego_lib.train.data import TrainingData, batch_indices, load_training_data
+from egoego_lib.train.distributed import Dist, all_reduce_sum, barrier, device_for, init_distributed
+from egoego_lib.train.ema import EMA
+from egoego_lib.train.provenance import git_diff, provenance
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    run_dir: Path
+    step: int
+    """Optimiser steps done (== config.steps when finished)."""
+    history: list[dict[str, float]]
+    """Loss curve: ``{"step", "loss", "seconds"}`` per ``log_every`` steps."""
+    resumed_from: int
+    """Step the run resumed from (0 = fresh start)."""
+    seconds: float
+    """Wall time of this invocation."""
+
+    @property
+    def final_loss(self) -> float:
+        return self.history[-1]["loss"] if self.history else math.nan
+
+
+def _same_run(saved: dict, config: TrainConfig) -> list[str]:
+    """Top-level config fields that differ (``steps`` may grow: that extends a run). The saved config is
+    read through ``TrainConfig`` first, so fields added since it was written compare at their defaults."""
+    try:
+        saved = TrainConfig.from_dict(saved).to_dict()
+    except ValueError as e:
+        raise CheckpointError(f"the checkpoint's config cannot be read: {e}") from e
+    now = config.to_dict()
+    return sorted(k for k in set(saved) | set(now) if k != "steps" and saved.get(k) != now.get(k))
+
+
+def train(
+    config: TrainConfig, out: str | Path, progress: bool = True, stop_after: int | None = None
+) -> TrainResult:
+    """Train (or resume) the run in folder ``out``.
+
+    Args:
+        config: the run's resolved config.
+        out: run folder; if it holds a ``last.pt`` of the same config, training resumes from it.
+        progress: show a tqdm bar (main process only).
+        stop_after: stop after this many steps of this invocation (simulates an interruption in tests).
+    """
+    t_start = time.perf_counter()
+    d = init_distributed()
+    run_dir = resolve(out)
+    if config.batch_size % d.world_size:
+        raise ValueError(f"batch_size {config.batch_size} is not divisible by the {d.world_size} processes")
+    torch.manual_seed(config.seed)  # identical initial weights in every process
+
+    ckpt = None
+    if (run_dir / LAST).exists():
+        ckpt = read_checkpoint(run_dir / LAST)
+        diff = _same_run(ckpt["config"], config)
+        if diff:
+            raise CheckpointError(
+                f"{run_dir / LAST}: belongs to a run with a different config (fields {diff}); "
+                "use another --out folder or delete the old run"
+            )
+
+    data = load_training_data(config.data, normalizer_from_dict(ckpt["normalizer"]) if ckpt else None)
+    device = device_for(d, config.device)
+    model = build_model(config.model).to(device)
+    ema = EMA(model, config.ema_beta, config.ema_update_every, config.ema_update_after)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    history: list[dict[str, float]] = []
+    start = 0
+    if ckpt is not None:
+        load_state_strict(model, ckpt["model"], f"{ckpt['path']} [model]")  # copies onto model's device
+        load_state_strict(ema.model, ckpt["ema"], f"{ckpt['path']} [ema]")
+        opt.load_state_dict(ckpt["optimizer"])
+        history = list(ckpt["history"])
+        start = int(ckpt["step"])
+        set_rng_state(ckpt["rng"])
+    torch.manual_seed(config.seed * 7919 + d.rank + start)  # dropout streams differ per process / segment
+    prov = ckpt["provenance"] if ckpt else provenance(config.seed, d.world_size)
+    if d.is_main:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if ckpt is None:
+            write_run_json(run_dir, config, data.normalizer, prov)
+            atomic_write_text(run_dir / "git.diff", git_diff())
+        atomic_write_text(run_dir / "loss.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+
+    net: nn.Module = _LossTerms(model)
+    if d.enabled:
+        net = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    end = config.steps if stop_after is None else min(config.steps, start + stop_after)
+    bar = tqdm(
+        total=config.steps,
+        initial=start,
+        disable=not (progress and d.is_main),
+        desc=f"train {config.kind} ({num_parameters(model) / 1e6:.2f} M params)",
+        dynamic_ncols=True,
+    )
+    # (loss sum, element count) since the last loss-curve point; checkpointed so a resume logs the same curve
+    interval_sum = torch.zeros(2, dtype=torch.float64)
+    if ckpt is not None and d.is_main:  # the checkpoint holds the interval summed over processes
+        interval_sum += torch.tensor(ckpt["log_interval"], dtype=torch.float64)
+    elapsed = history[-1]["seconds"] if history else 0.0
+    t_seg = time.perf_counter()
+    model.train()
+    for step in range(start, end):
+        loss_sum = _train_step(net, opt, data, config, d, step)
+        ema.update(model, step)
+        interval_sum += loss_sum
+        done = step + 1
+        if done % config.log_every == 0 or done == config.steps:
+            total = all_reduce_sum(interval_sum, d)
+            point = {
+                "step": done,
+                "loss": float(total[0] / max(total[1], 1.0)),
+                "seconds": round(elapsed + time.perf_counter() - t_seg, 3),
+            }
+            history.append(point)
+            interval_sum = torch.zeros(2, dtype=torch.float64)
+            bar.set_postfix(loss=f"{point['loss']:.4f}")
+            if d.is_main:
+                with (run_dir / "loss.jsonl").open("a") as f:
+                    f.write(json.dumps(point) + "\n")
+        bar.update(1)
+        if done % config.checkpoint_every == 0 or done == end:
+            pending = all_reduce_sum(interval_sum, d)  # collective: every process takes part
+            if d.is_main:
+                _save(run_dir, model, ema, opt, done, config, data, prov, history, pending)
+    bar.close()
+    barrier(d)
+    return TrainResult(run_dir, end, history, start, time.perf_counter() - t_start)
+
+
+class _LossTerms(nn.Module):
+    """The model's ``loss_terms`` as ``forward``: DDP synchronises gradients only for calls through it."""
+
+    def __init__(self, model: nn.Module) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, x: torch.Tensor, valid: torch.Tensor, rng: StepRandom) -> torch.Tensor:
+        return self.model.loss_terms(x, valid, rng)  # type: ignore[operator]
+
+
+def _train_step(
+    net: nn.Module, opt: torch.optim.Optimizer, data: TrainingData, config: TrainConfig, d: Dist, step: int
+):
+    """One optimiser step on this process's share of the global batch; returns (loss sum, element count)
+    of the share, for the loss curve."""
+    idx = batch_indices(len(data), config.batch_size, step, config.seed)
+    rows = torch.arange(d.rank, config.batch_size, d.world_size)
+    device = next(net.parameters()).device
+    x, valid = data.x[idx[rows]].to(device), data.valid[idx[rows]].to(device)
+    global_frames = float(data.valid[idx].sum()) * POSE_DIMS
+    rng = StepRandom(config.seed, step, config.batch_size, rows)
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.bf16):
+        terms = net(x, valid, rng)  # through DDP's forward, so its backward hooks all-reduce gradients
+    masked = (terms.float() * valid[..., None]).sum()
+    # DDP averages gradients over processes: scale so that the average is d(global sum)/d(theta) / frames.
+    loss = masked * d.world_size / global_frames
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    grads_ok = all(p.grad is None or torch.isfinite(p.grad).all() for p in net.parameters())
+    if grads_ok:  # the release skips batches whose loss or gradients are not finite
+        if config.grad_clip is not None:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
+        opt.step()
+    return torch.tensor([float(masked.detach()), float(valid.sum()) * POSE_DIMS], dtype=torch.float64)
+
+
+def _save(
+    run_dir: Path,
+    model: nn.Module,
+    ema: EMA,
+    opt: torch.optim.Optimizer,
+    step: int,
+    config: TrainConfig,
+    data: TrainingData,
+    prov: dict,
+    history: list,
+    log_interval: torch.Tensor,
+) -> None:
+    atomic_save(
+        {
+            "format": FORMAT,
+            "step": step,
+            "complete": step >= config.steps,
+            "config": config.to_dict(),
+            "model": model.state_dict(),
+            "ema": ema.state_dict(),
+            "optimizer": opt.state_dict(),
+            "normalizer": normalizer_to_dict(data.normalizer),
+            "provenance": prov,
+            "history": history,
+            "log_interval": log_interval.tolist(),
+            "rng": rng_state(),
+            "data": {
+                "clips": list(data.windows.names),
+                "windows": len(data),
+                "frames": data.windows.num_frames,
+            },
+        },
+        run_dir / LAST,
+    )
