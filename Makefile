@@ -9,7 +9,7 @@ export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 LINT_PATHS := egoego_lib tests notebooks scripts $(wildcard bench)
 
-.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab
+.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab browser
 
 all: test
 
@@ -32,8 +32,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check $(LINT_PATHS)
 	$(VENV)/bin/ruff format --check $(LINT_PATHS)
 
-unit: $(STAMP)
-	$(VENV)/bin/pytest -q tests
+## Headless Chromium for the questionnaire's browser test (Debian package; Playwright never downloads one).
+browser:
+	bash scripts/install_browser.sh
+
+unit: $(STAMP) browser
+	$(VENV)/bin/pytest -q -rs tests
 
 notebooks: $(STAMP)
 	$(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider notebooks/

@@ -19,6 +19,12 @@ from egoego_lib.motion.importer import (
     summarize_index,
 )
 from egoego_lib.slam.command import slam_command
+from egoego_lib.study.command import (
+    study_analyze_command,
+    study_build_command,
+    study_serve_command,
+    study_simulate_command,
+)
 from egoego_lib.synth.generator import synth_command
 from egoego_lib.train.command import train_command
 
@@ -86,6 +92,12 @@ COMMANDS: dict[str, Callable[..., object]] = {
 }
 GROUPS: dict[str, dict[str, Callable[..., object]]] = {
     "evaluate": {"stage2": evaluate_stage2_command},
+    "study": {
+        "build": study_build_command,
+        "analyze": study_analyze_command,
+        "serve": study_serve_command,
+        "simulate": study_simulate_command,
+    },
 }
 """Two-word commands (``egoego evaluate stage2 ...``)."""
 
