@@ -47,6 +47,12 @@ def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1, sort_
     return Path(path)
 
 
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    with atomic_write(path) as f:
+        f.write(text)
+    return Path(path)
+
+
 def write_jsonl_atomic(path: str | Path, rows: Iterable[dict[str, Any]]) -> Path:
     with atomic_write(path) as f:
         for row in rows:

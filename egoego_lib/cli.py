@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 
 import tyro
 
+from egoego_lib.eval.stage1 import evaluate_stage1_command
 from egoego_lib.eval.stage2 import evaluate_stage2_command
 from egoego_lib.motion.importer import (
     UNSPECIFIED_LICENCE,
@@ -18,6 +19,7 @@ from egoego_lib.motion.importer import (
     read_index,
     summarize_index,
 )
+from egoego_lib.pipeline.stage1 import head_command
 from egoego_lib.slam.command import slam_command
 from egoego_lib.study.command import (
     study_analyze_command,
@@ -87,11 +89,12 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "import": import_cmd,
     "synth": synth_command,
     "slam": slam_command,
+    "head": head_command,
     "train": train_command,
     "reproduce": reproduce_cmd,
 }
 GROUPS: dict[str, dict[str, Callable[..., object]]] = {
-    "evaluate": {"stage2": evaluate_stage2_command},
+    "evaluate": {"stage1": evaluate_stage1_command, "stage2": evaluate_stage2_command},
     "study": {
         "build": study_build_command,
         "analyze": study_analyze_command,

@@ -1,9 +1,13 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -36,11 +40,12 @@ from egoego_lib.render import flow_from_depth, image_grid, render_preview
 from egoego_lib.scene import Placer
 from egoego_lib.synth import (
     SynthConfig,
+    build_report,
     build_scene,
+    ensure_dataset,
     load_manifest,
     load_sequence,
     make_plan,
-    synthesize,
 )
 from egoego_lib.synth.sequence import unit_rng
 from egoego_lib.workbook import record_figures
@@ -61,7 +66,6 @@ grid_frames = 12
 
 # %%
 out = resolve(out_dir)
-dataset_dir = out / "dataset"
 config = SynthConfig(
     seed=seed,
     scenes=scenes,
@@ -112,14 +116,18 @@ assert scene.floor.area > 3.0
 # ## 2. Run the generator
 #
 # `synthesize` is what `egoego synth` runs. It is deterministic for a seed, resumable (a finished
-# sequence folder is skipped; a half-written one never looks finished) and shardable.
+# sequence folder is skipped; a half-written one never looks finished) and shardable. `ensure_dataset`
+# runs it into the shared cache (`outputs/cache/ares/<hash of config and motions>/`), so notebooks 20, 30
+# and 40 read this very dataset instead of rendering their own.
 
 # %%
-report = synthesize(resolve(motions_dir), dataset_dir, config, shard=tuple(int(x) for x in shard.split("/")))
+dataset_dir = ensure_dataset(resolve(motions_dir), config, shard=tuple(int(x) for x in shard.split("/")))
+report = build_report(dataset_dir)  # the build record: written, rejected, seconds (of the first build)
 print(
-    f"written {report.written}, rejected {report.rejected}, skipped (already there) {report.skipped}, {report.seconds:.1f} s"
+    f"{dataset_dir}: written {report.get('written')}, rejected {report.get('rejected')}, "
+    f"built in {report.get('seconds')} s"
 )
-print({k: round(v, 2) for k, v in report.timings.items()})
+print(report.get("timings", {}))
 manifest = load_manifest(dataset_dir)
 assert len(manifest) > 0, "no sequence survived: check the motions and the scenes"
 
@@ -278,13 +286,13 @@ print(
 # ```bash
 # egoego import /data/AMASS --out data/amass_native            # once: AMASS -> native clips
 # for i in $(seq 0 31); do                                      # or: sbatch --array=0-31 ...
-#   egoego synth --motions data/amass_native --out outputs/full/10_ares_synthesis/dataset \
+#   egoego synth --motions data/amass_native --out DATASET_DIR \
 #       --scenes 200 --seed 0 --size 224 --shard $i/32 &
 # done; wait
 # egoego synth ... --shard 0/1                                  # re-run: skips everything, rebuilds the index
 # ```
 #
-# Bring real scenes with `--scene-files scene1.ply scene2.glb` (`--floor-label floor` for Replica's
+# (`DATASET_DIR`: the folder printed in section 2, `dataset_cache_dir(motions, config)`.) Bring real scenes with `--scene-files scene1.ply scene2.glb` (`--floor-label floor` for Replica's
 # `habitat/mesh_semantic.ply` with its `info_semantic.json`, `--up-axis y` for y-up glTF). Then run this
 # notebook with `configs/full/10_ares_synthesis.yaml`: with the same parameters it finds every
 # sequence done and only draws the figures. At about 0.7 s per sequence on 2 cores (bench/bench_synth.py),
@@ -299,7 +307,7 @@ record_figures(
     test_sequences=stats["test"]["sequences"],
     rejects_by_reason=stats["rejects_by_reason"],
     scenes=len(plan.scenes),
-    seconds=round(report.seconds, 2),
+    seconds=report.get("seconds"),
 )
 
 # %% [markdown]

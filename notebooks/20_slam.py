@@ -1,9 +1,13 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -43,13 +47,13 @@ from egoego_lib.slam import (
     plot_evaluation,
     run_slam,
 )
-from egoego_lib.synth import SynthConfig, load_manifest, load_sequence, synthesize
+from egoego_lib.synth import SynthConfig, ensure_dataset, load_manifest, load_sequence, slam_cache_dir
 from egoego_lib.workbook import record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
 out_dir = "outputs/tiny/20_slam"
-dataset_dir = ""  # an ARES dataset (egoego synth); empty: make (or reuse) one in out_dir/ares
+dataset_dir = ""  # an ARES dataset (egoego synth); empty: the shared one (outputs/cache/ares, notebook 10)
 motions_dir = "data_tiny/clips"  # used only to make the dataset
 scenes = 4
 seed = 0
@@ -59,19 +63,19 @@ mapper = "global"  # GLOMAP (incremental runs as a fallback when it registers to
 max_features = 2048
 overlap = 10
 threads = 2
-reuse_slam = True  # reuse SLAM results cached under out_dir/slam (same backend settings)
+reuse_slam = True  # reuse SLAM results cached under outputs/cache/slam (shared with notebooks 30, 40)
 sim_drifts = [0.0, 0.0005, 0.002, 0.005]  # simulated translation drift, metres per frame
 sim_runs = 200  # simulated SLAM runs timed (GravityNet trains on many)
 flow_pairs = 30
 
 # %%
 out = resolve(out_dir)
-data = resolve(dataset_dir) if dataset_dir else out / "ares"
-if not dataset_dir:  # our own copy: made once, then every sequence is found done and reused
-    report = synthesize(
-        resolve(motions_dir), data, SynthConfig(seed=seed, scenes=scenes, skip_short=True), progress=False
-    )
-    print(f"dataset {data}: {report.written} written, {report.skipped} reused ({report.seconds:.1f} s)")
+data = (  # the shared dataset: made once (by notebook 10 or here), then reused
+    resolve(dataset_dir)
+    if dataset_dir
+    else ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
+)
+print(f"dataset {data}")
 assert (data / "manifest.jsonl").is_file(), (
     f"{data}: no ARES dataset here; run notebook 10 (or `egoego synth`) first, or leave dataset_dir empty"
 )
@@ -100,7 +104,7 @@ print(
 # %%
 runs = {}
 for m in rows:
-    cache = out / "slam" / m["id"] if reuse_slam else None
+    cache = slam_cache_dir(data, m["id"]) if reuse_slam else None
     runs[m["id"]] = run_slam(data / m["path"], backend, cache_dir=cache)
 slam_seconds = sum(r.result.timings["total"] for r in runs.values())  # as measured (also when cached)
 first = runs[rows[0]["id"]]
@@ -356,3 +360,4 @@ record_figures(
 # * DIS flow is within a fraction of a pixel of the exact flow; its per-pair summaries feed HeadNet.
 # * Library entry points: `run_slam(sequence_or_video)`, `SlamResult.trajectory()`,
 #   `SimulatedSlam().run_from_poses(T_world_cam)`, `compute_flow` / `flow_summaries`; CLI `egoego slam`.
+#   SLAM results are cached per (dataset, sequence, SLAM config) and reused by notebooks 30 and 40.

@@ -1,10 +1,13 @@
 """Stage-2 models: EgoEgo's head-conditioned diffusion (denoiser, schedule, DDPM/DDIM samplers) and the
-AvatarPoser-head and Kinpoly-Head baselines, all in the official 198-d canonical-window representation."""
+AvatarPoser-head and Kinpoly-Head baselines, all in the official 198-d canonical-window representation;
+stage-1 models: GravityNet (up vector from SLAM poses) and HeadNet (head angular velocity and step length
+from optical-flow features, :mod:`egoego_lib.models.flow_encoder`)."""
 
 from egoego_lib.models.baselines import AvatarPoserConfig, AvatarPoserHead, KinpolyHead, KinpolyHeadConfig
 from egoego_lib.models.common import HEAD_DIMS, Stage2Model, StepRandom, head_mask
 from egoego_lib.models.configs import (
     MODEL_CONFIGS,
+    STAGE1_KINDS,
     ModelConfig,
     ModelKind,
     build_model,
@@ -23,17 +26,26 @@ from egoego_lib.models.diffusion import (
     beta_schedule,
     ddim_timesteps,
 )
+from egoego_lib.models.flow_encoder import FlowFeatureConfig, flow_features, rigid_motion_fit
+from egoego_lib.models.gravitynet import GravityNet, GravityNetConfig, gravity_features
+from egoego_lib.models.headnet import HeadNet, HeadNetConfig, integrate_numpy, integrate_rotations
 
 __all__ = [
     "HEAD_DIMS",
     "MODEL_CONFIGS",
+    "STAGE1_KINDS",
     "AvatarPoserConfig",
     "AvatarPoserHead",
     "DenoiserConfig",
     "DiffusionConfig",
     "DiffusionModelConfig",
+    "FlowFeatureConfig",
+    "GravityNet",
+    "GravityNetConfig",
     "HeadConditionedDenoiser",
     "HeadDiffusion",
+    "HeadNet",
+    "HeadNetConfig",
     "KinpolyHead",
     "KinpolyHeadConfig",
     "ModelConfig",
@@ -44,10 +56,15 @@ __all__ = [
     "beta_schedule",
     "build_model",
     "ddim_timesteps",
+    "flow_features",
     "from_dict",
+    "gravity_features",
     "head_mask",
+    "integrate_numpy",
+    "integrate_rotations",
     "model_config_from_dict",
     "model_preset",
     "num_parameters",
+    "rigid_motion_fit",
     "to_dict",
 ]

@@ -13,14 +13,20 @@ from torch import nn
 from egoego_lib.models.baselines import AvatarPoserConfig, AvatarPoserHead, KinpolyHead, KinpolyHeadConfig
 from egoego_lib.models.denoiser import DenoiserConfig
 from egoego_lib.models.diffusion import DiffusionModelConfig, HeadDiffusion
+from egoego_lib.models.gravitynet import GravityNet, GravityNetConfig
+from egoego_lib.models.headnet import HeadNet, HeadNetConfig
 
-ModelKind = Literal["diffusion", "avatarposer", "kinpoly_head"]
-ModelConfig = DiffusionModelConfig | AvatarPoserConfig | KinpolyHeadConfig
+ModelKind = Literal["diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet"]
+ModelConfig = DiffusionModelConfig | AvatarPoserConfig | KinpolyHeadConfig | GravityNetConfig | HeadNetConfig
 MODEL_CONFIGS: dict[str, type] = {
     "diffusion": DiffusionModelConfig,
     "avatarposer": AvatarPoserConfig,
     "kinpoly_head": KinpolyHeadConfig,
+    "gravitynet": GravityNetConfig,
+    "headnet": HeadNetConfig,
 }
+STAGE1_KINDS: tuple[str, ...] = ("gravitynet", "headnet")
+"""Stage-1 models (head pose from video); the others are stage-2 models (body from head)."""
 
 
 def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConfig:
@@ -31,6 +37,10 @@ def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConf
         return AvatarPoserConfig.preset(preset)
     if kind == "kinpoly_head":
         return KinpolyHeadConfig.preset(preset)
+    if kind == "gravitynet":
+        return GravityNetConfig.preset(preset)
+    if kind == "headnet":
+        return HeadNetConfig.preset(preset)
     raise ValueError(f"unknown model kind {kind!r}; choose one of {sorted(MODEL_CONFIGS)}")
 
 
@@ -41,6 +51,10 @@ def build_model(config: ModelConfig) -> nn.Module:
         return AvatarPoserHead(config)
     if isinstance(config, KinpolyHeadConfig):
         return KinpolyHead(config)
+    if isinstance(config, GravityNetConfig):
+        return GravityNet(config)
+    if isinstance(config, HeadNetConfig):
+        return HeadNet(config)
     raise TypeError(f"not a model config: {type(config).__name__}")
 
 

@@ -1,5 +1,6 @@
 """Checkpoints that carry everything needed to resume or to use a run: weights, EMA weights, optimiser,
-step, loss curve, the resolved config, the normalizer, provenance and RNG states.
+step, loss curve, the resolved config, the task state (the stage-2 normalizer, ...), provenance and RNG
+states. One format for every model of the training loop (stage 2, GravityNet, HeadNet).
 
 Writes are atomic (temporary file in the same folder, fsync, ``os.replace``), so a run killed at any
 moment leaves either the previous checkpoint or the new one, never half a file. Loading is strict: a
@@ -12,7 +13,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,10 @@ from egoego_lib.models import build_model
 from egoego_lib.paths import resolve
 from egoego_lib.train.config import TrainConfig
 
-FORMAT = "egoego_lib.stage2-checkpoint/1"
+FORMAT = "egoego_lib.checkpoint/2"
+"""Written since the loop trains every model (adds ``task_state``)."""
+READ_FORMATS = (FORMAT, "egoego_lib.stage2-checkpoint/1")
+"""Formats :func:`read_checkpoint` accepts (version 1: stage-2 runs, with only ``normalizer``)."""
 LAST = "last.pt"
 
 
@@ -88,9 +92,11 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # a truncated or foreign file: say so, with the path
         raise CheckpointError(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from e
-    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        raise CheckpointError(f"{path}: not an egoego_lib stage-2 checkpoint (format {FORMAT!r} expected)")
+    if not isinstance(ckpt, dict) or ckpt.get("format") not in READ_FORMATS:
+        raise CheckpointError(f"{path}: not an egoego_lib checkpoint (format {FORMAT!r} expected)")
     ckpt["path"] = str(path)
+    if "task_state" not in ckpt:  # version 1: stage 2 only
+        ckpt["task_state"] = {"normalizer": ckpt["normalizer"]} if "normalizer" in ckpt else {}
     return ckpt
 
 
@@ -120,16 +126,21 @@ def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], where: 
 
 @dataclass(frozen=True, eq=False)
 class LoadedRun:
-    """A trained stage-2 model ready for inference."""
+    """A trained model ready for inference."""
 
     model: nn.Module
     """In eval mode (EMA weights unless asked otherwise)."""
     config: TrainConfig
-    normalizer: MinMaxNormalizer
+    normalizer: MinMaxNormalizer | None
+    """Stage-2 runs: the min-max normalizer of the training windows (None for stage-1 models)."""
     step: int
     path: Path
     provenance: dict[str, Any]
     history: list[dict[str, float]]
+    task_state: dict[str, Any] = field(default_factory=dict)
+    """What the run's task stored besides the weights (e.g. the normalizer, HeadNet's height prior)."""
+    complete: bool = True
+    """Whether the run reached its configured steps."""
 
     @property
     def name(self) -> str:
@@ -149,20 +160,21 @@ def load_run(run: str | Path, use_ema: bool = True) -> LoadedRun:
         model, ckpt["ema" if use_ema else "model"], f"{where} [{'ema' if use_ema else 'model'}]"
     )
     model.eval()
+    state = ckpt["task_state"]
     return LoadedRun(
         model=model,
         config=config,
-        normalizer=normalizer_from_dict(ckpt["normalizer"]),
+        normalizer=normalizer_from_dict(state["normalizer"]) if "normalizer" in state else None,
         step=int(ckpt["step"]),
         path=Path(where),
         provenance=ckpt.get("provenance", {}),
         history=list(ckpt.get("history", [])),
+        task_state=state,
+        complete=bool(ckpt.get("complete", False)),
     )
 
 
-def write_run_json(
-    run_dir: Path, config: TrainConfig, normalizer: MinMaxNormalizer, provenance: dict
-) -> None:
-    """``run_dir/config.json``: the resolved config, the normalizer and provenance, for people and tools."""
-    doc = {"config": config.to_dict(), "normalizer": normalizer_to_dict(normalizer), "provenance": provenance}
+def write_run_json(run_dir: Path, config: TrainConfig, task_state: dict[str, Any], provenance: dict) -> None:
+    """``run_dir/config.json``: the resolved config, the task state (e.g. the normalizer) and provenance."""
+    doc = {"config": config.to_dict(), **task_state, "provenance": provenance}
     atomic_write_text(run_dir / "config.json", json.dumps(doc, indent=1) + "\n")

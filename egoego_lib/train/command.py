@@ -12,7 +12,15 @@ import tyro
 from egoego_lib.models import ModelKind
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.train.checkpoint import LAST, read_checkpoint
-from egoego_lib.train.config import Profile, TrainConfig, default_config, with_overrides
+from egoego_lib.train.config import (
+    DataConfig,
+    GravityDataConfig,
+    HeadDataConfig,
+    Profile,
+    TrainConfig,
+    default_config,
+    with_overrides,
+)
 from egoego_lib.train.data import data_fingerprint
 from egoego_lib.train.distributed import init_distributed, shutdown
 from egoego_lib.train.loop import TrainResult, train
@@ -33,22 +41,43 @@ def resolve_config(
     stride: int | None = None,
     seed: int | None = None,
 ) -> TrainConfig:
-    """The profile's config with the given overrides (``None`` = keep the profile's value)."""
+    """The profile's config with the given overrides (``None`` = keep the profile's value).
+
+    ``data``: clip folders (stage 2, GravityNet) or ARES dataset folders (HeadNet: they replace the
+    profile's datasets); ``holdout``: clip names (stage 2, GravityNet) or sequence ids (HeadNet);
+    ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet)."""
     cfg = default_config(model, profile)
     d = cfg.data
-    if data:
-        d = replace(d, sources=tuple(str(p) for p in data))
-    if holdout:
-        d = replace(d, exclude=tuple(holdout))
-    if stride is not None:
-        d = replace(d, windows=replace(d.windows, stride=stride))
+    if isinstance(d, HeadDataConfig):
+        if data:
+            d = replace(d, datasets=(), folders=tuple(str(p) for p in data))
+        if holdout:
+            d = replace(d, exclude=tuple(holdout))
+        if stride is not None:
+            d = replace(d, stride=stride)
+    elif isinstance(d, GravityDataConfig):
+        if data:
+            d = replace(d, sources=tuple(str(p) for p in data))
+        if holdout:
+            d = replace(d, exclude=tuple(holdout))
+        if stride is not None:
+            raise ValueError("--stride does not apply to GravityNet (it trains on random crops)")
+    else:
+        if data:
+            d = replace(d, sources=tuple(str(p) for p in data))
+        if holdout:
+            d = replace(d, exclude=tuple(holdout))
+        if stride is not None:
+            d = replace(d, windows=replace(d.windows, stride=stride))
     return with_overrides(
         cfg, data=d, steps=steps, batch_size=batch_size, lr=lr, checkpoint_every=checkpoint_every, seed=seed
     )
 
 
 def train_command(
-    model: Annotated[Literal["diffusion", "avatarposer", "kinpoly_head"], tyro.conf.Positional],
+    model: Annotated[
+        Literal["diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet"], tyro.conf.Positional
+    ],
     *,
     profile: Literal["tiny", "full"] = "tiny",
     out: Path,
@@ -62,21 +91,25 @@ def train_command(
     seed: int | None = None,
     progress: bool = True,
 ) -> int:
-    """Train a stage-2 model (EgoEgo diffusion or a baseline) from head to full body; resumes if OUT holds a
-    checkpoint of the same config. Runs under `torchrun --nproc_per_node N` as DDP.
+    """Train a model with the one training loop: a stage-2 model (EgoEgo diffusion or a baseline, head to
+    full body) or a stage-1 model (GravityNet: gravity from SLAM poses; HeadNet: head rotation and step
+    length from optical flow); resumes if OUT holds a checkpoint of the same config. Runs under
+    `torchrun --nproc_per_node N` as DDP.
 
     Args:
-        model: diffusion (EgoEgo), avatarposer (AvatarPoser, head only) or kinpoly_head (Kinpoly-Head).
+        model: diffusion (EgoEgo), avatarposer (AvatarPoser, head only), kinpoly_head (Kinpoly-Head),
+            gravitynet (GravityNet) or headnet (HeadNet).
         profile: tiny (small model, minutes on 2 CPU cores, data_tiny) or full (paper sizes and schedule).
         out: Run folder (checkpoint last.pt, config.json, loss.jsonl, git.diff).
-        data: Folders of native clips; DIR:train or DIR:test picks a split of DIR/split.json (tiny default:
-            data_tiny:train; full: required).
-        holdout: Clip names to leave out of training (the held-out evaluation part).
+        data: Stage 2 and gravitynet: folders of native clips, DIR:train or DIR:test picks a split of
+            DIR/split.json (tiny default: data_tiny:train; full: required). headnet: ARES dataset folders
+            (egoego synth output; their train split; tiny default: ARES-tiny's train rooms plus 8 more rooms).
+        holdout: Clip names (headnet: sequence ids) to leave out of training.
         steps: Optimiser steps (profile default if omitted).
         batch_size: Global batch (split over DDP processes).
         lr: Adam learning rate.
         checkpoint_every: Steps between checkpoints.
-        stride: Frames between training-window starts (official 60).
+        stride: Frames (headnet: frame pairs) between training-window starts (stage-2 official 60).
         seed: Seed of initial weights, data order and diffusion noise.
         progress: Show a progress bar.
     """
@@ -89,12 +122,24 @@ def train_command(
     return 0
 
 
+def run_data_fingerprint(data: DataConfig | GravityDataConfig | HeadDataConfig) -> list:
+    """What identifies a run's training data beyond its config: clip files (names, sizes) or the ARES
+    datasets' fingerprints; a cached run is retrained when it changes."""
+    if isinstance(data, HeadDataConfig):
+        from egoego_lib.synth.cache import dataset_key
+
+        return [s.fingerprint() for s in data.datasets] + [dataset_key(resolve(f)) for f in data.folders]
+    if isinstance(data, GravityDataConfig):
+        return data_fingerprint(DataConfig(sources=data.sources, exclude=data.exclude))
+    return data_fingerprint(data)
+
+
 def cached_run(config: TrainConfig, root: str | Path = RUNS, progress: bool = True) -> Path:
     """The run folder of ``config`` under ``root`` (``<model>-<hash of config and data>``), trained (or
     finished) first if it is missing or incomplete; a completed run is reused as is."""
     import hashlib
 
-    key = json.dumps({"config": config.to_dict(), "data": data_fingerprint(config.data)}, sort_keys=True)
+    key = json.dumps({"config": config.to_dict(), "data": run_data_fingerprint(config.data)}, sort_keys=True)
     run_dir = resolve(root) / f"{config.kind}-{hashlib.sha256(key.encode()).hexdigest()[:12]}"
     if (run_dir / LAST).exists() and read_checkpoint(run_dir / LAST).get("complete"):
         return run_dir

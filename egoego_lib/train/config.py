@@ -1,5 +1,10 @@
 """Typed configs of a training run and the two profiles (``tiny``: minutes on 2 CPU cores; ``full``: the
-official sizes and schedule, for your own data on a GPU or a cluster)."""
+official sizes and schedule, for your own data on a GPU or a cluster).
+
+The data config depends on the model: stage-2 models train on clip windows (:class:`DataConfig`),
+GravityNet on simulated-SLAM head tracks of clips (:class:`GravityDataConfig`), HeadNet on ARES sequences
+(:class:`HeadDataConfig`). :meth:`TrainConfig.from_dict` reads the data config that the model kind names.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,9 @@ from typing import Any, Literal
 
 from egoego_lib.models import ModelConfig, ModelKind, from_dict, model_preset, to_dict
 from egoego_lib.motion.windows import WindowConfig
+from egoego_lib.slam.simulated import SimulatedSlamConfig
+from egoego_lib.synth.cache import AresSpec, plan_windows
+from egoego_lib.synth.config import SynthConfig
 
 Profile = Literal["tiny", "full"]
 
@@ -29,14 +37,83 @@ class DataConfig:
     """Also train on every clip mirrored left/right (an augmentation the release does not use)."""
 
 
+ClipWindow = tuple[str, int, int]
+"""(clip name, first frame, one past the last frame): a piece of a clip kept out of training."""
+
+
+@dataclass(frozen=True)
+class GravityDataConfig:
+    """GravityNet's training tracks: head trajectories of clips through simulated SLAM, augmented."""
+
+    sources: tuple[str, ...] = ("data_tiny:train",)
+    """Folders of native clips, as :class:`DataConfig` (``DIR:train`` takes a split)."""
+    exclude: tuple[str, ...] = ()
+    """Clip names left out entirely."""
+    exclude_windows: tuple[ClipWindow, ...] = ()
+    """Frame ranges of clips never cropped from (e.g. the motions of the ARES test sequences)."""
+    min_poses: int = 31
+    """Shortest random crop (poses); crops are uniform in [min_poses, window + 1] (ARES: 70-140 frames)."""
+    pool: int = 2048
+    """Simulated-SLAM tracks precomputed (seeded); batches draw from them with a fresh augmentation."""
+    slam: SimulatedSlamConfig = field(
+        default_factory=lambda: SimulatedSlamConfig(
+            scale_range=(1.0, 1.0), random_rotation=False, translation_std=0.0
+        )
+    )
+    """Noise and drift of the simulated SLAM (its own gauge off: the augmentation below is the gauge)."""
+    rotation_augment: bool = True
+    """Uniform random rotation of every track (official pytorch3d ``random_rotation``)."""
+    scale_range: tuple[float, float] = (0.1, 10.0)
+    """Random scale of the translations (official uniform in [0.1, 10])."""
+    scale_sampling: Literal["uniform", "log_uniform"] = "uniform"
+    """How the scale is drawn (official: uniform)."""
+    mirror: bool = True
+    """Half of the crops come from the left-right mirrored clip (not in the release: up is unchanged)."""
+    reverse: bool = True
+    """Half of the crops are played backwards (not in the release: kinematics keep the same up)."""
+
+
+@dataclass(frozen=True)
+class HeadDataConfig:
+    """HeadNet's training sequences: ARES datasets (built in the shared cache from their specs, or folders)."""
+
+    datasets: tuple[AresSpec, ...] = ()
+    """Datasets by how to make them (motions + SynthConfig + split); built on first use."""
+    folders: tuple[str, ...] = ()
+    """Existing ARES dataset folders (``egoego synth`` output); their ``split`` sequences are used."""
+    split: Literal["train", "test", "all"] = "train"
+    """Split of the ``folders`` datasets."""
+    exclude: tuple[str, ...] = ()
+    """Sequence ids left out."""
+    exclude_windows: tuple[ClipWindow, ...] = ()
+    """Sequences whose source frames overlap one of these clip ranges are left out (no test motion in
+    training, also when a window was rendered in several scenes)."""
+    stride: int = 10
+    """Frame pairs between training-window starts (windows of the model's ``window`` pairs)."""
+
+
+DATA_CONFIGS: dict[str, type] = {"gravitynet": GravityDataConfig, "headnet": HeadDataConfig}
+"""Data config class by model kind (stage-2 models: :class:`DataConfig`)."""
+
+STAGE1_EVAL = AresSpec("data_tiny/clips", SynthConfig(seed=0, scenes=4, skip_short=True), "test")
+"""ARES-tiny, the stage-1 evaluation set: data_tiny in 4 procedural rooms, test = the unseen room
+(the same dataset notebooks 10 and 20 make, shared through the cache)."""
+STAGE1_TRAIN_EXTRA = AresSpec(
+    "data_tiny/clips",
+    SynthConfig(seed=1, scenes=8, copies=2, test_fraction=0.0, skip_short=True, depth=False),
+    "train",
+)
+"""More HeadNet training sequences for the tiny profile: every data_tiny window in 2 of 8 other rooms."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """One training run: model, data, optimisation, EMA, checkpoints. The same loop trains every model."""
 
     model: ModelConfig
     """Which model and its sizes (the ``kind`` field names it)."""
-    data: DataConfig = field(default_factory=DataConfig)
-    """Training clips and windows."""
+    data: DataConfig | GravityDataConfig | HeadDataConfig = field(default_factory=DataConfig)
+    """Training data: clip windows (stage 2), simulated-SLAM tracks (GravityNet), ARES sequences (HeadNet)."""
     steps: int = 1000
     """Optimiser steps."""
     batch_size: int = 32
@@ -77,6 +154,12 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        data = dict(data)
+        kind = data.get("model", {}).get("kind") if isinstance(data.get("model"), dict) else None
+        if isinstance(data.get("data"), dict):
+            data["data"] = from_dict(
+                DATA_CONFIGS.get(str(kind), DataConfig), data["data"], "train config.data"
+            )
         return from_dict(cls, data, "train config")
 
     def fingerprint(self) -> str:
@@ -89,6 +172,8 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """The profile's config of a model. ``tiny`` trains on ``data_tiny``'s train split in about a minute
     per model on 2 CPU cores; ``full`` uses the paper sizes and the official optimisation (data to be given).
     """
+    if kind in DATA_CONFIGS:
+        return _stage1_config(kind, profile)
     if profile == "full":
         return TrainConfig(
             model=model_preset(kind, "paper"),
@@ -120,9 +205,67 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     )
 
 
+def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
+    """GravityNet / HeadNet. Tiny: the test motions of ARES-tiny never enter training (their clip windows
+    are excluded); AdamW-like settings of the release are approximated by Adam with gradient clipping 1.0."""
+    if profile == "full":
+        data: GravityDataConfig | HeadDataConfig = (
+            GravityDataConfig(sources=(), pool=65_536, min_poses=61)
+            if kind == "gravitynet"
+            else HeadDataConfig()
+        )
+        return TrainConfig(
+            model=model_preset(kind, "paper"),
+            data=data,
+            steps=200_000 if kind == "gravitynet" else 100_000,
+            batch_size=64 if kind == "gravitynet" else 8,
+            lr=1e-4,
+            grad_clip=1.0,
+            ema_beta=0.995,
+            ema_update_every=10,
+            checkpoint_every=5_000,
+            log_every=100,
+            profile="full",
+        )
+    held_out = plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
+    if kind == "gravitynet":
+        data = GravityDataConfig(exclude_windows=held_out)
+        steps, batch, lr = 800, 32, 1e-3
+    else:
+        data = HeadDataConfig(
+            datasets=(replace(STAGE1_EVAL, split="train"), STAGE1_TRAIN_EXTRA), exclude_windows=held_out
+        )
+        steps, batch, lr = 1200, 16, 1e-3
+    return TrainConfig(
+        model=model_preset(kind, "tiny"),
+        data=data,
+        steps=steps,
+        batch_size=batch,
+        lr=lr,
+        grad_clip=1.0,
+        ema_beta=0.99,
+        ema_update_every=1,
+        ema_update_after=200,
+        checkpoint_every=500,
+        log_every=25,
+        profile="tiny",
+    )
+
+
 def with_overrides(config: TrainConfig, **changes: Any) -> TrainConfig:
     """``config`` with the given top-level fields replaced (``None`` values are ignored)."""
     return replace(config, **{k: v for k, v in changes.items() if v is not None})
 
 
-__all__ = ["DataConfig", "Profile", "TrainConfig", "default_config", "with_overrides"]
+__all__ = [
+    "DATA_CONFIGS",
+    "STAGE1_EVAL",
+    "STAGE1_TRAIN_EXTRA",
+    "DataConfig",
+    "GravityDataConfig",
+    "HeadDataConfig",
+    "Profile",
+    "TrainConfig",
+    "default_config",
+    "with_overrides",
+]

@@ -1,12 +1,15 @@
-"""One training loop for every stage-2 model (diffusion, AvatarPoser-head, Kinpoly-Head).
+"""One training loop for every model: stage 2 (diffusion, AvatarPoser-head, Kinpoly-Head) and stage 1
+(GravityNet, HeadNet). What differs between models is their :class:`~egoego_lib.train.task.Task` (data
+and loss); everything else (optimiser, EMA, checkpoints, resume, DDP, logging) is this loop.
 
 * Deterministic: the batch of step s depends only on (seed, s) (:func:`~egoego_lib.train.data.batch_indices`)
-  and so does the diffusion noise (:class:`~egoego_lib.models.StepRandom`); weights, EMA, optimiser, loss
-  curve and RNG states are checkpointed, so a run killed (even with SIGKILL) and restarted with the same
-  command resumes from its last checkpoint and ends where an uninterrupted run ends.
+  and so does the per-step randomness (:class:`~egoego_lib.models.StepRandom`: diffusion noise,
+  augmentation); weights, EMA, optimiser, loss curve and RNG states are checkpointed, so a run killed
+  (even with SIGKILL) and restarted with the same command resumes from its last checkpoint and ends where
+  an uninterrupted run ends.
 * Scale-out: under ``torchrun --nproc_per_node N`` every process takes 1/N of each global batch and
-  DDP averages the gradients; the loss is normalised by the global batch's frame count, so N processes
-  compute the gradient of the same global loss as one process would.
+  DDP averages the gradients; the loss is normalised by the global batch's count (``Batch.global_count``),
+  so N processes compute the gradient of the same global loss as one process would.
 * Outputs in the run folder: ``last.pt`` (atomic), ``config.json``, ``git.diff``, ``loss.jsonl``.
 """
 
@@ -23,7 +26,6 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 from tqdm.auto import tqdm
 
-from egoego_lib.conventions import POSE_DIMS
 from egoego_lib.models import StepRandom, build_model, num_parameters
 from egoego_lib.paths import resolve
 from egoego_lib.train.checkpoint import (
@@ -33,18 +35,16 @@ from egoego_lib.train.checkpoint import (
     atomic_save,
     atomic_write_text,
     load_state_strict,
-    normalizer_from_dict,
-    normalizer_to_dict,
     read_checkpoint,
     rng_state,
     set_rng_state,
     write_run_json,
 )
 from egoego_lib.train.config import TrainConfig
-from egoego_lib.train.data import TrainingData, batch_indices, load_training_data
 from egoego_lib.train.distributed import Dist, all_reduce_sum, barrier, device_for, init_distributed
 from egoego_lib.train.ema import EMA
 from egoego_lib.train.provenance import git_diff, provenance
+from egoego_lib.train.task import Task, make_task
 
 
 @dataclass(frozen=True)
@@ -103,9 +103,12 @@ def train(
                 "use another --out folder or delete the old run"
             )
 
-    data = load_training_data(config.data, normalizer_from_dict(ckpt["normalizer"]) if ckpt else None)
+    task = make_task(config, ckpt["task_state"] if ckpt else None, progress=progress and d.is_main)
     device = device_for(d, config.device)
-    model = build_model(config.model).to(device)
+    model = build_model(config.model)
+    if ckpt is None:
+        task.init_model(model)  # data-dependent buffers (feature statistics); a resume loads them
+    model = model.to(device)
     ema = EMA(model, config.ema_beta, config.ema_update_every, config.ema_update_after)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     history: list[dict[str, float]] = []
@@ -122,11 +125,11 @@ def train(
     if d.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
         if ckpt is None:
-            write_run_json(run_dir, config, data.normalizer, prov)
+            write_run_json(run_dir, config, task.state(), prov)
             atomic_write_text(run_dir / "git.diff", git_diff())
         atomic_write_text(run_dir / "loss.jsonl", "".join(json.dumps(h) + "\n" for h in history))
 
-    net: nn.Module = _LossTerms(model)
+    net: nn.Module = _LossTerms(model, task)
     if d.enabled:
         net = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
     end = config.steps if stop_after is None else min(config.steps, start + stop_after)
@@ -145,7 +148,7 @@ def train(
     t_seg = time.perf_counter()
     model.train()
     for step in range(start, end):
-        loss_sum = _train_step(net, opt, data, config, d, step)
+        loss_sum = _train_step(net, opt, task, config, d, step)
         ema.update(model, step)
         interval_sum += loss_sum
         done = step + 1
@@ -166,39 +169,38 @@ def train(
         if done % config.checkpoint_every == 0 or done == end:
             pending = all_reduce_sum(interval_sum, d)  # collective: every process takes part
             if d.is_main:
-                _save(run_dir, model, ema, opt, done, config, data, prov, history, pending)
+                _save(run_dir, model, ema, opt, done, config, task, prov, history, pending)
     bar.close()
     barrier(d)
     return TrainResult(run_dir, end, history, start, time.perf_counter() - t_start)
 
 
 class _LossTerms(nn.Module):
-    """The model's ``loss_terms`` as ``forward``: DDP synchronises gradients only for calls through it."""
+    """The task's loss of the model as ``forward``: DDP synchronises gradients only for calls through it."""
 
-    def __init__(self, model: nn.Module) -> None:
+    def __init__(self, model: nn.Module, task: Task) -> None:
         super().__init__()
         self.model = model
+        self.task = task
 
-    def forward(self, x: torch.Tensor, valid: torch.Tensor, rng: StepRandom) -> torch.Tensor:
-        return self.model.loss_terms(x, valid, rng)  # type: ignore[operator]
+    def forward(self, tensors: dict[str, torch.Tensor], rng: StepRandom) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.task.loss(self.model, tensors, rng)
 
 
 def _train_step(
-    net: nn.Module, opt: torch.optim.Optimizer, data: TrainingData, config: TrainConfig, d: Dist, step: int
+    net: nn.Module, opt: torch.optim.Optimizer, task: Task, config: TrainConfig, d: Dist, step: int
 ):
-    """One optimiser step on this process's share of the global batch; returns (loss sum, element count)
-    of the share, for the loss curve."""
-    idx = batch_indices(len(data), config.batch_size, step, config.seed)
+    """One optimiser step on this process's share of the global batch; returns (loss sum, count) of the
+    share, for the loss curve."""
     rows = torch.arange(d.rank, config.batch_size, d.world_size)
     device = next(net.parameters()).device
-    x, valid = data.x[idx[rows]].to(device), data.valid[idx[rows]].to(device)
-    global_frames = float(data.valid[idx].sum()) * POSE_DIMS
+    batch = task.batch(step, rows)
+    tensors = {k: v.to(device) for k, v in batch.tensors.items()}
     rng = StepRandom(config.seed, step, config.batch_size, rows)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.bf16):
-        terms = net(x, valid, rng)  # through DDP's forward, so its backward hooks all-reduce gradients
-    masked = (terms.float() * valid[..., None]).sum()
-    # DDP averages gradients over processes: scale so that the average is d(global sum)/d(theta) / frames.
-    loss = masked * d.world_size / global_frames
+        total, count = net(tensors, rng)  # through DDP's forward, so its backward hooks all-reduce gradients
+    # DDP averages gradients over processes: scale so that the average is d(global sum)/d(theta) / count.
+    loss = total.float() * d.world_size / batch.global_count
     opt.zero_grad(set_to_none=True)
     loss.backward()
     grads_ok = all(p.grad is None or torch.isfinite(p.grad).all() for p in net.parameters())
@@ -206,7 +208,7 @@ def _train_step(
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
         opt.step()
-    return torch.tensor([float(masked.detach()), float(valid.sum()) * POSE_DIMS], dtype=torch.float64)
+    return torch.tensor([float(total.detach()), float(count)], dtype=torch.float64)
 
 
 def _save(
@@ -216,7 +218,7 @@ def _save(
     opt: torch.optim.Optimizer,
     step: int,
     config: TrainConfig,
-    data: TrainingData,
+    task: Task,
     prov: dict,
     history: list,
     log_interval: torch.Tensor,
@@ -230,16 +232,13 @@ def _save(
             "model": model.state_dict(),
             "ema": ema.state_dict(),
             "optimizer": opt.state_dict(),
-            "normalizer": normalizer_to_dict(data.normalizer),
+            "task_state": task.state(),
+            **({"normalizer": task.state()["normalizer"]} if "normalizer" in task.state() else {}),
             "provenance": prov,
             "history": history,
             "log_interval": log_interval.tolist(),
             "rng": rng_state(),
-            "data": {
-                "clips": list(data.windows.names),
-                "windows": len(data),
-                "frames": data.windows.num_frames,
-            },
+            "data": task.summary(),
         },
         run_dir / LAST,
     )

@@ -1,0 +1,425 @@
+"""Stage-1 evaluation: the paper's Table 2 (SLAM vs ours) and Table 4 (SLAM, +S, +S+G, full) on an ARES
+split, for both protocols, the paper's relations as booleans, and the diagnostics behind them (HeadNet's
+angular-velocity, step and scale errors; GravityNet's angular error on held-out clips and on real SLAM).
+
+Metrics are the official head metrics (:func:`egoego_lib.eval.metrics.evaluate_head_track`: each track's
+frame-0 x, y zeroed, O_head = mean |I - R_pred R_gt^T|_F, T_head in mm), per sequence on the frames the
+SLAM main segment covers, then averaged over sequences. Variants (keys ``<variant>/<row>``):
+
+* ``official``: the release's test-time protocol (ground-truth first head pose, GT yaw alignment);
+* ``gt_free``: no ground truth;
+* ``gt_free+yaw``: the gt_free tracks turned by the oracle heading (ground truth used for that only).
+
+SLAM runs and flow features are cached per (dataset, sequence) under ``outputs/cache/`` and shared with
+notebooks 20, 30 and 40 (:mod:`egoego_lib.synth.cache`).
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from egoego_lib.conventions import HEAD, R_HEAD_CAM, UP
+from egoego_lib.eval.metrics import evaluate_head_track
+from egoego_lib.eval.paper_numbers import PAPER
+from egoego_lib.eval.report import markdown_table
+from egoego_lib.geometry.rotations import orthonormalize
+from egoego_lib.motion.clip import MotionClip
+from egoego_lib.paths import resolve
+from egoego_lib.pipeline.stage1 import (
+    ROW_NAMES,
+    ROWS,
+    Stage1Evidence,
+    Stage1Models,
+    Stage1Options,
+    angle_deg,
+    gather_evidence,
+    hybrid_tracks,
+    level_prior_up,
+    yaw_aligned,
+)
+from egoego_lib.render.camera import camera_poses, head_poses
+from egoego_lib.slam import SimulatedSlam, SimulatedSlamConfig, up_in_slam
+from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
+from egoego_lib.slam.command import SlamRun, run_slam
+from egoego_lib.synth.cache import slam_cache_dir
+from egoego_lib.synth.dataset import load_manifest
+from egoego_lib.synth.sequence import load_sequence
+from egoego_lib.train.head_data import head_targets, sequence_features
+from egoego_lib.train.provenance import git_state
+
+VARIANTS: tuple[str, ...] = ("official", "gt_free", "gt_free+yaw")
+VARIANT_NAMES: dict[str, str] = {
+    "official": "official (GT first pose + GT yaw, as the release)",
+    "gt_free": "gt_free (no ground truth)",
+    "gt_free+yaw": "gt_free after yaw alignment to GT (oracle heading)",
+}
+
+
+def split_rows(dataset_dir: str | Path, split: str, max_sequences: int | None = None) -> list[dict[str, Any]]:
+    """Manifest rows of a split, longest first (ties by id), at most ``max_sequences``."""
+    rows = [m for m in load_manifest(resolve(dataset_dir)) if split == "all" or m["split"] == split]
+    rows.sort(key=lambda m: (-m["frames"], m["id"]))
+    return rows[:max_sequences] if max_sequences else rows
+
+
+def sequence_slam(
+    dataset_dir: str | Path, row: dict[str, Any], config: ColmapConfig | None = None
+) -> SlamRun:
+    """pycolmap SLAM of one sequence, through the shared per-sequence cache (notebook 20 fills it)."""
+    folder = resolve(dataset_dir)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_slam(
+            folder / row["path"],
+            ColmapBackend(config or ColmapConfig()),
+            cache_dir=slam_cache_dir(folder, row["id"]),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SequenceResult:
+    """One test sequence: its evidence, ground truth, rows and numbers."""
+
+    id: str
+    evidence: Stage1Evidence
+    gt_T_world_head: np.ndarray
+    tracks: dict[str, dict[str, Any]]
+    """variant -> row -> HeadTrack."""
+    metrics: dict[str, dict[str, float]]
+    """``<variant>/<row>`` -> {O_head, T_head}."""
+    diagnostics: dict[str, float] = field(default_factory=dict)
+    omega_gt: np.ndarray | None = None
+    """(N, 3) ground-truth local head angular velocity, rad/s."""
+    step_gt: np.ndarray | None = None
+    """(N,) ground-truth camera step length, metres."""
+
+
+def evaluate_sequence(
+    dataset_dir: str | Path,
+    row: dict[str, Any],
+    models: Stage1Models,
+    slam_config: ColmapConfig | None = None,
+    options: Stage1Options | None = None,
+) -> SequenceResult:
+    """Every protocol variant and row of one sequence (SLAM and features from the cache)."""
+    folder = resolve(dataset_dir)
+    seq = load_sequence(folder / row["path"])
+    run = sequence_slam(folder, row, slam_config)
+    feats = sequence_features(folder, row["id"], models.head.config.features)
+    ev = gather_evidence(run.result, feats, models, seq.T_head_cam, options)
+    gt = head_poses(seq.motion.joints, seq.motion.rotations).astype(np.float64)
+    gt[:, :3, :3] = orthonormalize(gt[:, :3, :3])
+    tracks: dict[str, dict[str, Any]] = {
+        "official": hybrid_tracks(ev, "official", gt),
+        "gt_free": hybrid_tracks(ev, "gt_free"),
+    }
+    tracks["gt_free+yaw"] = {k: yaw_aligned(t, gt[t.frames, :3, :3]) for k, t in tracks["gt_free"].items()}
+    metrics = {}
+    for variant, rows in tracks.items():
+        for name, tr in rows.items():
+            f = tr.frames
+            metrics[f"{variant}/{name}"] = evaluate_head_track(tr.p, tr.R, gt[f, :3, 3], gt[f, :3, :3])
+    # diagnostics: what each learned part got right
+    omega, step, _ = head_targets(seq.motion.rotations[:, HEAD], seq.T_world_cam[:, :3, 3], seq.motion.fps)
+    diag: dict[str, float] = {
+        "frames": float(ev.num_frames),
+        "slam_coverage": float(ev.valid.mean()),
+        "omega_err_deg_s": float(np.degrees(np.linalg.norm(ev.omega - omega, axis=1)).mean()),
+        "omega_gt_deg_s": float(np.degrees(np.linalg.norm(omega, axis=1)).mean()),
+        "step_err_mm": float(1000 * np.abs(ev.step - step).mean()),
+        "step_gt_mm": float(1000 * step.mean()),
+        "mean_step_rel_err": float(ev.step.mean() / max(step.mean(), 1e-9) - 1.0),
+    }
+    if run.evaluation is not None:
+        a = run.evaluation.alignment  # p_gt ~ s R p_slam + t
+        up_true = a.R.T @ UP
+        diag |= {
+            "scale_rel_err": float(ev.scale / a.scale - 1.0),
+            "gravity_err_deg": angle_deg(ev.up_slam, up_true) if ev.up_slam is not None else float("nan"),
+            "level_prior_err_deg": angle_deg(level_prior_up(ev.T_slam_cam), up_true),
+            "slam_ate_percent": float(run.evaluation.metrics.ate_percent),
+        }
+    return SequenceResult(row["id"], ev, gt, tracks, metrics, diag, omega, step)
+
+
+def evaluate_stage1(
+    dataset_dir: str | Path,
+    models: Stage1Models,
+    split: str = "test",
+    max_sequences: int | None = None,
+    slam_config: ColmapConfig | None = None,
+    options: Stage1Options | None = None,
+    profile: str = "tiny",
+    seed: int = 0,
+    progress: bool = True,
+) -> tuple[dict[str, Any], list[SequenceResult]]:
+    """Tables 2 and 4 on a split: the metrics JSON (DESIGN.md: ``{"<variant>/<row>": {O_head, T_head}, ...,
+    "_diagnostics", "_per_sequence", "_relations", "_meta"}``) and the per-sequence results."""
+    rows = split_rows(dataset_dir, split, max_sequences)
+    if not rows:
+        raise ValueError(f"{dataset_dir}: no {split} sequences")
+    results = [
+        evaluate_sequence(dataset_dir, r, models, slam_config, options)
+        for r in tqdm(rows, desc="stage 1 eval", disable=not progress, leave=False)
+    ]
+    out: dict[str, Any] = {}
+    for key in results[0].metrics:
+        out[key] = {m: float(np.mean([r.metrics[key][m] for r in results])) for m in ("O_head", "T_head")}
+    diag_keys = sorted({k for r in results for k in r.diagnostics})
+    out["_diagnostics"] = {
+        k: float(np.nanmean([r.diagnostics.get(k, np.nan) for r in results])) for k in diag_keys
+    } | {
+        "abs_scale_rel_err": float(
+            np.nanmean([abs(r.diagnostics.get("scale_rel_err", np.nan)) for r in results])
+        )
+    }
+    out["_per_sequence"] = {r.id: {**r.metrics, "_diagnostics": r.diagnostics} for r in results}
+    out["_relations"] = relations(out)
+    out["_meta"] = {
+        "profile": profile,
+        "data": f"{resolve(dataset_dir)}:{split}",
+        "sequences": [r.id for r in results],
+        **git_state(),
+        "seed": seed,
+        "gravitynet": str(models.gravitynet.path),
+        "headnet": str(models.headnet.path),
+        "protocols": VARIANT_NAMES,
+        "units": {"O_head": "unitless (Frobenius)", "T_head": "mm"},
+    }
+    return out, results
+
+
+def relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """The paper's relations per variant: T_head(full) < T_head(SLAM+S) < T_head(SLAM) and
+    O_head(full) < O_head(SLAM), each with the numbers and whether it holds."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for v in VARIANTS:
+        if f"{v}/full" not in metrics:
+            continue
+        T = {r: metrics[f"{v}/{r}"]["T_head"] for r in ROWS}
+        Oh = {r: metrics[f"{v}/{r}"]["O_head"] for r in ROWS}
+        out[v] = {
+            "T_head(full) < T_head(SLAM+S)": {
+                "holds": T["full"] < T["slam+S"],
+                "lhs": T["full"],
+                "rhs": T["slam+S"],
+            },
+            "T_head(SLAM+S) < T_head(SLAM)": {
+                "holds": T["slam+S"] < T["slam"],
+                "lhs": T["slam+S"],
+                "rhs": T["slam"],
+            },
+            "O_head(full) < O_head(SLAM)": {
+                "holds": Oh["full"] < Oh["slam"],
+                "lhs": Oh["full"],
+                "rhs": Oh["slam"],
+            },
+        }
+    return out
+
+
+def table4_markdown(metrics: dict[str, Any], variants: tuple[str, ...] = VARIANTS) -> str:
+    """Table 4 (the ablation) beside the paper's ARES column, one block per protocol variant."""
+    paper = PAPER["table4"]
+    rows = []
+    for v in variants:
+        for r in ROWS:
+            m = metrics[f"{v}/{r}"]
+            p = paper[ROW_NAMES[r]]
+            rows.append((v, ROW_NAMES[r], m["O_head"], m["T_head"], p["ARES/O_head"], p["ARES/T_head"]))
+    return markdown_table(
+        (
+            "protocol",
+            "row",
+            "O_head (ours)",
+            "T_head mm (ours)",
+            "O_head (paper ARES)",
+            "T_head mm (paper ARES)",
+        ),
+        rows,
+    )
+
+
+def table2_markdown(metrics: dict[str, Any], variants: tuple[str, ...] = VARIANTS) -> str:
+    """Table 2 (SLAM vs ours) beside the paper's ARES row, one line per protocol variant."""
+    p = PAPER["table2"]
+    rows = [
+        (
+            v,
+            metrics[f"{v}/slam"]["O_head"],
+            metrics[f"{v}/slam"]["T_head"],
+            metrics[f"{v}/full"]["O_head"],
+            metrics[f"{v}/full"]["T_head"],
+        )
+        for v in variants
+    ]
+    rows.append(
+        (
+            "paper (ARES, DROID-SLAM)",
+            p["DROID-SLAM"]["ARES/O_head"],
+            p["DROID-SLAM"]["ARES/T_head"],
+            p["EgoEgo"]["ARES/O_head"],
+            p["EgoEgo"]["ARES/T_head"],
+        )
+    )
+    return markdown_table(
+        ("protocol", "SLAM O_head", "SLAM T_head mm", "ours O_head", "ours T_head mm"), rows
+    )
+
+
+def relations_markdown(metrics: dict[str, Any]) -> str:
+    rel = metrics.get("_relations") or relations(metrics)
+    rows = [
+        (v, name, f"{r['lhs']:.3f} vs {r['rhs']:.3f}", "holds" if r["holds"] else "does NOT hold")
+        for v, rs in rel.items()
+        for name, r in rs.items()
+    ]
+    return markdown_table(("protocol", "relation (paper)", "ours", "verdict"), rows)
+
+
+# --- GravityNet ------------------------------------------------------------------------------------------
+def gravity_errors_simulated(
+    model,
+    clips: list[MotionClip],
+    seeds: int = 10,
+    slam: SimulatedSlamConfig | None = None,
+    modes: tuple[str, ...] = ("first", "average"),
+) -> dict[str, Any]:
+    """Angular error (degrees) of GravityNet's up vector on held-out clips through simulated SLAM (whole
+    clips, ``seeds`` random gauges each), per inference mode, beside two GT-free priors: the level first
+    camera, and the mean head up axis (the head held upright on average)."""
+    cfg = slam or SimulatedSlamConfig(scale_range=(0.1, 10.0))
+    net: dict[str, list[float]] = {m: [] for m in modes}
+    level, head_up = [], []
+    for clip in clips:
+        T = camera_poses(clip.joints, clip.rotations)
+        T[:, :3, :3] = orthonormalize(T[:, :3, :3])
+        for s in range(seeds):
+            res = SimulatedSlam(cfg).run_from_poses(T, seed=s)
+            assert res.true_gauge is not None
+            up = up_in_slam(res.true_gauge)
+            Ts = res.T_slam_cam
+            R_head = Ts[:, :3, :3] @ np.asarray(R_HEAD_CAM).T
+            for m in modes:
+                net[m].append(angle_deg(model.predict_up(R_head, Ts[:, :3, 3], mode=m), up))
+            level.append(angle_deg(level_prior_up(Ts), up))
+            head_up.append(angle_deg((R_head @ np.array([0.0, 1.0, 0.0])).mean(0), up))
+    out: dict[str, Any] = {f"gravitynet_{m}_deg": float(np.mean(v)) for m, v in net.items()}
+    out |= {f"gravitynet_{m}_median_deg": float(np.median(v)) for m, v in net.items()}
+    return out | {
+        "level_prior_deg": float(np.mean(level)),
+        "head_up_prior_deg": float(np.mean(head_up)),
+        "tracks": len(level),
+        "clips": [c.name for c in clips],
+    }
+
+
+def gravity_errors_real(
+    dataset_dir: str | Path,
+    model,
+    split: str = "test",
+    max_sequences: int | None = None,
+    slam_config: ColmapConfig | None = None,
+    modes: tuple[str, ...] = ("first", "average"),
+) -> list[dict[str, Any]]:
+    """GravityNet's angular error on real pycolmap SLAM of ARES sequences (the honest number): the true
+    up in the SLAM frame comes from the Sim(3) alignment of the SLAM track to the ground truth."""
+    out = []
+    for row in split_rows(dataset_dir, split, max_sequences):
+        run = sequence_slam(dataset_dir, row, slam_config)
+        if run.evaluation is None:
+            continue
+        res = run.result
+        main = res.segment == res.main_segment.index
+        T = res.T_slam_cam[main]
+        R_head = T[:, :3, :3] @ np.asarray(R_HEAD_CAM).T
+        up_true = run.evaluation.alignment.R.T @ UP
+        out.append(
+            {
+                "sequence": row["id"],
+                "frames": int(main.sum()),
+                **{
+                    f"gravitynet_{m}_deg": angle_deg(model.predict_up(R_head, T[:, :3, 3], mode=m), up_true)
+                    for m in modes
+                },
+                "level_prior_deg": angle_deg(level_prior_up(T), up_true),
+                "head_up_prior_deg": angle_deg((R_head @ np.array([0.0, 1.0, 0.0])).mean(0), up_true),
+                "slam_units_per_metre": 1.0 / run.evaluation.metrics.scale,
+            }
+        )
+    return out
+
+
+def evaluate_stage1_command(
+    dataset: Path | None = None,
+    out: Path = Path("outputs/stage1_metrics.json"),
+    split: str = "test",
+    max_sequences: int | None = None,
+    gravitynet: Path | None = None,
+    headnet: Path | None = None,
+    gravity_mode: Literal["first", "average"] = "first",
+    profile: Literal["tiny", "full"] = "tiny",
+    progress: bool = True,
+) -> int:
+    """Tables 2 and 4 (head pose: SLAM, +S, +S+G, full) on an ARES split for both protocols (official:
+    GT first pose and yaw, as the release; gt_free: no ground truth; gt_free after an oracle yaw), beside
+    the paper's numbers, with the paper's relations checked.
+
+    Args:
+        dataset: ARES dataset folder (default: ARES-tiny, built in the shared cache if missing).
+        out: Metrics JSON (per row and protocol, diagnostics, per sequence, relations, provenance).
+        split: Which sequences (test = the unseen rooms).
+        max_sequences: At most this many (longest first).
+        gravitynet: GravityNet run folder (default: the profile's cached run, trained if missing).
+        headnet: HeadNet run folder (default: the profile's cached run, trained if missing).
+        gravity_mode: GravityNet on the first 121 SLAM poses (official) or averaged over windows.
+        profile: Recorded in the metrics' _meta; picks the default runs.
+        progress: Show progress bars.
+    """
+    from egoego_lib.atomic import write_json_atomic
+    from egoego_lib.pipeline.stage1 import default_models
+    from egoego_lib.train.config import STAGE1_EVAL
+
+    folder = resolve(dataset) if dataset is not None else STAGE1_EVAL.ensure(progress=progress)
+    if profile == "full" and (gravitynet is None or headnet is None):
+        print("error: the full profile needs --gravitynet and --headnet run folders", file=sys.stderr)
+        return 2
+    models = default_models(gravitynet, headnet)
+    metrics, _ = evaluate_stage1(
+        folder,
+        models,
+        split,
+        max_sequences,
+        options=Stage1Options(gravity_mode=gravity_mode),
+        profile=profile,
+        progress=progress,
+    )
+    write_json_atomic(resolve(out), metrics)
+    print("Table 4\n" + table4_markdown(metrics) + "\n\nTable 2\n" + table2_markdown(metrics))
+    print("\nRelations\n" + relations_markdown(metrics))
+    return 0
+
+
+__all__ = [
+    "VARIANTS",
+    "VARIANT_NAMES",
+    "SequenceResult",
+    "evaluate_sequence",
+    "evaluate_stage1",
+    "evaluate_stage1_command",
+    "gravity_errors_real",
+    "gravity_errors_simulated",
+    "relations",
+    "relations_markdown",
+    "sequence_slam",
+    "split_rows",
+    "table2_markdown",
+    "table4_markdown",
+]
