@@ -9,7 +9,6 @@ tests read them back with tolerances.
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,12 +64,39 @@ class NotebookRun:
     error: str = ""
 
 
-def _git_state() -> dict[str, Any]:
-    def git(*args: str) -> str:
-        res = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True)
-        return res.stdout.strip() if res.returncode == 0 else "unknown"
+def _provenance() -> dict[str, Any]:
+    from egoego_lib.train.provenance import provenance
 
-    return {"git": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain"))}
+    return provenance(seed=0) | {"seed": "per notebook (its parameters)"}
+
+
+def _key_figures(figures: dict[str, Any], limit: int = 6) -> str:
+    """The first few scalar figures of a notebook, ``name=value``, for the summary table."""
+    items = [
+        (k, v) for k, v in figures.items() if isinstance(v, (int, float, str, bool)) and len(str(v)) < 40
+    ]
+    return ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in items[:limit])
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """The reproduction summary as a Markdown page: per notebook status, minutes, key figures."""
+    rows = [
+        "| notebook | status | minutes | key figures |",
+        "|---|---|---|---|",
+        *(
+            f"| {r['notebook']} | {r['status']} | {r['seconds'] / 60:.1f} | "
+            f"{r['error'] or _key_figures(r['figures'])} |"
+            for r in summary["notebooks"]
+        ),
+    ]
+    total = sum(r["seconds"] for r in summary["notebooks"]) / 60
+    p = summary["provenance"]
+    return (
+        f"# Reproduction summary ({summary['profile']} profile)\n\n"
+        f"git {p.get('git')} (dirty: {p.get('dirty')}), {total:.1f} minutes in all; "
+        f"executed notebooks in {summary['executed']}, tables in outputs/tables/, per-notebook figures in "
+        "each notebook's out_dir (figures.json).\n\n" + "\n".join(rows) + "\n"
+    )
 
 
 def run_notebooks(
@@ -107,6 +133,13 @@ def run_notebooks(
             NotebookRun(nb.name, "ok", time.perf_counter() - t0, str(out_nb), read_figures(params["out_dir"]))
         )
         print(f"[reproduce] {nb.name}: ok in {runs[-1].seconds:.1f} s", flush=True)
-    summary = {"profile": profile, **_git_state(), "notebooks": [r.__dict__ for r in runs]}
-    (out_root / f"summary.{profile}.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    summary = {
+        "profile": profile,
+        "executed": str(out_root),
+        "provenance": _provenance(),
+        "notebooks": [r.__dict__ for r in runs],
+    }
+    write_json_atomic(out_root / f"summary.{profile}.json", summary)
+    (out_root / f"summary.{profile}.md").write_text(summary_markdown(summary))
+    print(f"[reproduce] summary: {out_root / f'summary.{profile}.md'}", flush=True)
     return runs

@@ -46,6 +46,40 @@ def test_notebook_is_stripped_parameterized_and_in_sync(path: Path):
     assert nb.cells[0].cell_type == "markdown" and nb.cells[0].source.startswith("# "), "first cell: a title"
 
 
+def _parameters(path: Path) -> dict[str, object]:
+    nb = nbformat.read(path, as_version=4)
+    cell = next(c for c in nb.cells if "parameters" in c.metadata.get("tags", []))
+    values: dict[str, object] = {}
+    for node in ast.parse(cell.source).body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            values[node.targets[0].id] = ast.literal_eval(node.value)
+    return values
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_profile_configs_name_only_notebook_parameters(path: Path):
+    # papermill injects any key it is given: a misspelt one would be silently ignored by the notebook
+    import yaml
+
+    params = _parameters(path)
+    full = REPO_ROOT / "configs" / "full" / f"{path.stem}.yaml"
+    assert full.exists(), f"{path.name}: the full profile needs {full.relative_to(REPO_ROOT)}"
+    for profile in ("tiny", "full"):
+        cfg = REPO_ROOT / "configs" / profile / f"{path.stem}.yaml"
+        if not cfg.exists():
+            continue
+        values = yaml.safe_load(cfg.read_text()) or {}
+        unknown = sorted(set(values) - set(params))
+        assert not unknown, f"{cfg.relative_to(REPO_ROOT)}: {unknown} are not parameters of {path.name}"
+        if profile == "tiny":  # the tiny profile is the notebook's defaults, written down
+            changed = {k: (v, params[k]) for k, v in values.items() if _norm(v) != _norm(params[k])}
+            assert not changed, f"{cfg.relative_to(REPO_ROOT)} differs from the notebook defaults: {changed}"
+
+
+def _norm(v: object) -> object:
+    return list(v) if isinstance(v, tuple) else v
+
+
 ALLOWED_NOTEBOOK_IMPORTS = {"egoego_lib", "numpy", "matplotlib", "IPython", "pathlib", "json", "math"}
 
 
