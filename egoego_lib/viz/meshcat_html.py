@@ -32,7 +32,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import umsgpack
-from jaxtyping import Float
+from jaxtyping import Float, UInt8
 from matplotlib.colors import to_rgb
 
 from egoego_lib.conventions import HEAD, NUM_JOINTS, assert_shape
@@ -219,6 +219,12 @@ def skeleton_scene(
     fps: float | None = None,
     camera_path: Float[np.ndarray, "T 3"] | None = None,
     extra_lines: Mapping[str, Float[np.ndarray, "N 3"]] | None = None,
+    camera_poses: Float[np.ndarray, "T 4 4"] | None = None,
+    frustum_fov_deg: tuple[float, float] = (90.0, 90.0),
+    frustum_every: int = 15,
+    points: Float[np.ndarray, "P 3"] | None = None,
+    points_rgb: UInt8[np.ndarray, "P 3"] | None = None,
+    point_size: float = 0.03,
     keyframe_stride: int = 1,
     bone_radius: float = 0.018,
     joint_radius: float = 0.028,
@@ -269,6 +275,23 @@ def skeleton_scene(
             vis[path].set_transform(_matrix(keyed[0, j]))
             animate(path, position=_track("position", "vector3", frames, keyed[:, j]))
 
+    if camera_poses is not None:
+        camera_poses = np.asarray(camera_poses, dtype=np.float64)
+        assert_shape("camera_poses", camera_poses, (None, 4, 4))
+        if camera_path is None:
+            camera_path = camera_poses[:, :3, 3]
+        _add_frustums(vis["camera_path/frustums"], camera_poses, frustum_fov_deg, frustum_every)
+    if points is not None and len(points):
+        points = np.asarray(points, dtype=np.float64)
+        assert_shape("points", points, (None, 3))
+        rgb = np.full((len(points), 3), 90, np.uint8) if points_rgb is None else np.asarray(points_rgb)
+        assert_shape("points_rgb", rgb, (len(points), 3))
+        # points are not part of the extent: the floor and the view stay on the motion
+        vis["slam_points"].set_object(
+            mg.PointCloud(
+                points.T.astype(np.float32), (rgb.T / 255.0).astype(np.float32), size=float(point_size)
+            )
+        )
     if camera_path is not None:
         camera_path = np.asarray(camera_path, dtype=np.float64)
         assert_shape("camera_path", camera_path, (None, 3))
@@ -295,6 +318,40 @@ def skeleton_scene(
     _frame_camera(rec.vis, lo, hi)
     rec.vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
     return rec
+
+
+def frustum_segments(
+    T_world_cam: Float[np.ndarray, "K 4 4"], fov_deg: tuple[float, float], depth: float
+) -> Float[np.ndarray, "K 16 3"]:
+    """Line-segment end points of camera pyramids (OpenCV cameras: +z forward, +y down): 4 edges from the
+    centre to the image corners at ``depth`` metres, the 4 image edges; (K, 16, 3), pairs in order."""
+    tx, ty = np.tan(np.radians(np.asarray(fov_deg, dtype=np.float64)) / 2)
+    c = depth * np.array([[-tx, -ty, 1.0], [tx, -ty, 1.0], [tx, ty, 1.0], [-tx, ty, 1.0]])
+    local = np.array(
+        [[0.0, 0.0, 0.0], c[0], [0.0, 0.0, 0.0], c[1], [0.0, 0.0, 0.0], c[2], [0.0, 0.0, 0.0], c[3]]
+    )
+    local = np.concatenate([local, c[[0, 1, 1, 2, 2, 3, 3, 0]]])
+    return np.einsum("kij,nj->kni", T_world_cam[:, :3, :3], local) + T_world_cam[:, None, :3, 3]
+
+
+def _add_frustums(
+    vis: meshcat.Visualizer, T_world_cam: np.ndarray, fov_deg: tuple[float, float], every: int
+) -> None:
+    """Camera pyramids every ``every`` frames (and at the last frame); the image's top edge in red."""
+    if every < 1:
+        raise ValueError(f"frustum_every must be >= 1, got {every}")
+    keep = sorted({*range(0, len(T_world_cam), every), len(T_world_cam) - 1})
+    seg = frustum_segments(T_world_cam[keep], fov_deg, depth=0.15)
+    colors = np.tile([0.15, 0.15, 0.15], (seg.shape[0], seg.shape[1], 1))
+    colors[:, 8:10] = [0.85, 0.1, 0.1]  # top edge (image row 0): which way is up
+    vis.set_object(
+        mg.LineSegments(
+            mg.PointsGeometry(
+                seg.reshape(-1, 3).T.astype(np.float32), colors.reshape(-1, 3).T.astype(np.float32)
+            ),
+            mg.LineBasicMaterial(vertexColors=True, side=DOUBLE_SIDE),  # pyright: ignore[reportArgumentType]
+        )
+    )
 
 
 def _add_line(vis: meshcat.Visualizer, points: np.ndarray, color: int) -> None:
@@ -364,6 +421,12 @@ def skeleton_animation_html(
     fps: float | None = None,
     camera_path: Float[np.ndarray, "T 3"] | None = None,
     extra_lines: Mapping[str, Float[np.ndarray, "N 3"]] | None = None,
+    camera_poses: Float[np.ndarray, "T 4 4"] | None = None,
+    frustum_fov_deg: tuple[float, float] = (90.0, 90.0),
+    frustum_every: int = 15,
+    points: Float[np.ndarray, "P 3"] | None = None,
+    points_rgb: UInt8[np.ndarray, "P 3"] | None = None,
+    point_size: float = 0.03,
     title: str = "EgoEgo skeletons",
     keyframe_stride: int = 1,
     loop: bool = True,
@@ -381,6 +444,14 @@ def skeleton_animation_html(
         fps: frame rate of the clips (None: the clips' own, 30 for bare arrays).
         camera_path: (T, 3) head-camera positions, drawn as a dark line with a box moving along it.
         extra_lines: more static polylines, ``{name: (N, 3) points}``.
+        camera_poses: (T, 4, 4) ``T_world_cam`` of the head camera (OpenCV axes): camera pyramids every
+            ``frustum_every`` frames (the image's top edge red); also the ``camera_path`` if that is None.
+        frustum_fov_deg: the pyramids' (horizontal, vertical) field of view, degrees.
+        frustum_every: frames between drawn pyramids.
+        points: (P, 3) world points (e.g. SLAM's sparse map), drawn as a point cloud ``slam_points``; they
+            do not move the floor or the initial view.
+        points_rgb: (P, 3) uint8 colours of the points (None: grey).
+        point_size: point size, metres.
         title: the page title.
         keyframe_stride: keep every n-th frame as an animation key (three.js interpolates in
             between): the file's command data shrinks about n-fold.
@@ -393,6 +464,12 @@ def skeleton_animation_html(
         fps=fps,
         camera_path=camera_path,
         extra_lines=extra_lines,
+        camera_poses=camera_poses,
+        frustum_fov_deg=frustum_fov_deg,
+        frustum_every=frustum_every,
+        points=points,
+        points_rgb=points_rgb,
+        point_size=point_size,
         keyframe_stride=keyframe_stride,
         loop=loop,
     )

@@ -1,0 +1,584 @@
+"""``egoego infer``: any egocentric video in, full-body motion out (EgoEgo end to end, ``gt_free`` protocol).
+
+Stages, in order, each with its own progress bar and timing (``summary.json``):
+
+1. ``output``: the output folder exists and is writable.
+2. ``input``: the video is decoded (any ffmpeg-readable mp4/mov/...), intrinsics from ``--intrinsics`` or
+   ``--fov`` (a sequence folder's camera.json also works), resampled to 30 fps if needed.
+3. ``models``: GravityNet, HeadNet and the diffusion model; the tiny-profile runs by default, from the
+   run cache (``outputs/runs``). A missing default run is trained first (minutes, once) and cached; the
+   output says so, and that time is not part of the speed target.
+4. ``flow``: dense optical flow features (HeadNet's input).
+5. ``stage1``: SLAM (pycolmap), GravityNet, HeadNet, the hybrid head track
+   (:func:`egoego_lib.pipeline.stage1.estimate_head`). Writes ``head.npz`` and ``head.json``.
+6. ``diffusion``: N body samples from the head track (:class:`egoego_lib.pipeline.stage2.Stage2Predictor`).
+   Writes ``body.npz`` and ``body_sample<i>.npz``.
+7. ``scene``: ``scene.html``, a self-contained meshcat page (no server, nothing from the network): every
+   sample, the head camera's path and pyramids, SLAM's sparse points in the same world.
+8. ``video``: ``side_by_side.mp4``, the ego video beside sample 0's body (headless OpenGL capsules).
+
+A failing stage raises :class:`InferError` naming it (the command: ``error: <stage>: <message>``, exit
+code 2); whatever earlier stages wrote stays (``head.npz`` survives a failed diffusion), and
+``summary.json`` records the failure.
+
+Files in ``OUT`` (DESIGN.md's formats):
+
+* ``body.npz``: every sample: ``joints`` (N, T, 22, 3), ``rotations`` (N, T, 22, 3, 3) float32, z-up
+  world, metres, plus ``fps``, ``method``, ``seed``, ``run``
+  (:func:`egoego_lib.pipeline.infer.load_body_samples` reads it);
+* ``body_sample<i>.npz``: sample i as a native motion clip (:class:`egoego_lib.motion.MotionClip`);
+* ``head.npz``: the head trajectory (``t``, ``p``, ``q_wxyz``, ``frame="world"``, ``scale_known``; what
+  :func:`egoego_lib.pipeline.stage2.load_head_track` reads); ``head.json``: stage 1's summary and warnings;
+* ``scene.html``, ``side_by_side.mp4``;
+* ``summary.json``: seconds per stage, frames, samples, sizes, warnings, run folders, provenance.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import time
+import traceback
+import warnings
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import torch
+import tyro
+from tqdm.auto import tqdm
+
+from egoego_lib.atomic import write_json_atomic
+from egoego_lib.conventions import FPS
+from egoego_lib.models import SamplerConfig, flow_features
+from egoego_lib.pipeline.infer import (
+    InferModels,
+    camera_track,
+    load_models,
+    save_body_samples,
+    scene_points,
+)
+from egoego_lib.pipeline.stage1 import HeadEstimate, Stage1Warning, estimate_head, resample_to_fps
+from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options
+from egoego_lib.render.body_video import BodyViewConfig, render_body_frames
+from egoego_lib.render.io import VideoWriter
+from egoego_lib.slam.base import SlamInputError
+from egoego_lib.slam.colmap import ColmapConfig
+from egoego_lib.slam.inputs import SlamInput, load_input
+from egoego_lib.slam.intrinsics import IntrinsicsError
+from egoego_lib.train.checkpoint import CheckpointError
+from egoego_lib.train.provenance import provenance
+from egoego_lib.viz.meshcat_html import skeleton_animation_html
+
+Stage = Literal["output", "input", "models", "flow", "stage1", "diffusion", "scene", "video"]
+STAGES: dict[str, str] = {
+    "output": "output folder",
+    "input": "read video",
+    "models": "models",
+    "flow": "optical flow",
+    "stage1": "SLAM + GravityNet + HeadNet",
+    "diffusion": "diffusion",
+    "scene": "scene.html",
+    "video": "side_by_side.mp4",
+}
+"""The stages in order, with the label of their progress bar."""
+EXPECTED_ERRORS = (SlamInputError, IntrinsicsError, CheckpointError, ValueError, OSError)
+"""Errors that come from the input, the runs or the disk (their message is enough; others get a traceback)."""
+
+
+class InferError(RuntimeError):
+    """A stage of :func:`infer_video` failed; ``stage`` names it, the message says why."""
+
+    def __init__(self, stage: str, message: str) -> None:
+        super().__init__(f"{stage}: {message}")
+        self.stage = stage
+        self.message = message
+
+
+@dataclass(frozen=True)
+class InferOptions:
+    """How ``egoego infer`` runs."""
+
+    samples: int = 4
+    """Body samples drawn by the diffusion model (all are written)."""
+    seed: int = 0
+    """Seed of the diffusion sampler."""
+    sampler_steps: int = 50
+    """DDIM steps per 120-frame window (the paper: DDPM, 1000 steps; 50 DDIM is this package's default)."""
+    mapper: Literal["global", "incremental"] = "global"
+    """SLAM (pycolmap) mapper: global (GLOMAP) or incremental."""
+    threads: int = 2
+    """CPU threads for SLAM."""
+    torch_threads: int = 1
+    """torch CPU threads for HeadNet, GravityNet and the diffusion model (restored after; first-use training
+    keeps the process's setting). The tiny models gain little from a second thread, and OpenMP's waiting
+    threads slow every step down 10-40x when another process holds a core (measured: a batch-4 denoiser
+    step 9 ms with 1 thread, 400 ms with 2 on a busy 2-core machine)."""
+    max_points: int = 4000
+    """SLAM points drawn in scene.html at most."""
+    max_video_height: int = 480
+    """Taller videos are scaled down for side_by_side.mp4 (the body panel is square, as tall as the video)."""
+    keyframe_stride: int = 2
+    """scene.html keeps every n-th frame as an animation key (smaller file; three.js interpolates)."""
+    frustum_every: int = 15
+    """scene.html draws the head camera's pyramid every n frames."""
+
+    def __post_init__(self) -> None:
+        if self.samples < 1:
+            raise ValueError(f"--samples must be >= 1, got {self.samples}")
+        if self.sampler_steps < 1:
+            raise ValueError(f"sampler_steps must be >= 1, got {self.sampler_steps}")
+        if self.torch_threads < 1:
+            raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        if self.max_video_height < 16:
+            raise ValueError(f"max_video_height must be >= 16, got {self.max_video_height}")
+
+
+ARTIFACTS: dict[str, str] = {
+    "head": "head.npz",
+    "head_summary": "head.json",
+    "body": "body.npz",
+    "scene": "scene.html",
+    "video": "side_by_side.mp4",
+    "summary": "summary.json",
+}
+"""File names in the output folder (plus ``body_sample<i>.npz`` per sample)."""
+
+
+@dataclass(eq=False)
+class InferReport:
+    """What :func:`infer_video` did: its results, the files and the seconds per stage."""
+
+    out: Path
+    timings: dict[str, float] = field(default_factory=dict)
+    """Seconds per finished stage."""
+    files: dict[str, Path] = field(default_factory=dict)
+    """Artifact name (:data:`ARTIFACTS`, ``sample<i>``) -> path, for the files written so far."""
+    head: HeadEstimate | None = None
+    body: BodySamples | None = None
+    models: InferModels | None = None
+    warnings: list[str] = field(default_factory=list)
+    facts: dict[str, Any] = field(default_factory=dict)
+    """Sizes, counts and settings recorded in summary.json."""
+    error: InferError | None = None
+
+    @property
+    def seconds(self) -> float:
+        """All stages."""
+        return float(sum(self.timings.values()))
+
+    @property
+    def seconds_without_training(self) -> float:
+        """All stages, less the models stage when it trained a default run (first use)."""
+        if self.models is not None and self.models.trained:
+            return self.seconds - self.timings.get("models", 0.0)
+        return self.seconds
+
+    def summary(self) -> dict[str, Any]:
+        m = self.models
+        return {
+            "ok": self.error is None,
+            "error": None
+            if self.error is None
+            else {"stage": self.error.stage, "message": self.error.message},
+            "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
+            "total_s": round(self.seconds, 3),
+            "total_without_first_use_training_s": round(self.seconds_without_training, 3),
+            **self.facts,
+            "warnings": list(self.warnings),
+            "runs": None if m is None else m.runs,
+            "trained_on_first_use": [] if m is None else list(m.trained),
+            "files": {k: str(v) for k, v in self.files.items()},
+            "provenance": provenance(int(self.facts.get("seed", 0))),
+        }
+
+
+class _Stages:
+    """Runs the stages: a progress bar and a timer each; a failure becomes an :class:`InferError`."""
+
+    def __init__(self, report: InferReport, progress: bool) -> None:
+        self.report = report
+        self.progress = progress
+
+    @contextlib.contextmanager
+    def __call__(self, stage: Stage, total: int = 1) -> Iterator[tqdm]:
+        k = list(STAGES).index(stage) + 1
+        bar = tqdm(
+            total=total,
+            desc=f"[{k}/{len(STAGES)}] {STAGES[stage]}",
+            disable=not self.progress,
+            leave=True,
+            file=sys.stderr,
+        )
+        t0 = time.perf_counter()
+        try:
+            yield bar
+            bar.update(max(0, total - bar.n))
+        except InferError:
+            raise
+        except Exception as e:
+            err = InferError(stage, str(e) or type(e).__name__)
+            self.report.error = err
+            raise err from e
+        finally:
+            bar.close()
+        self.report.timings[stage] = time.perf_counter() - t0
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    """torch's CPU threads set to ``n`` inside (process-wide), restored after."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write_test_"):
+            pass
+    except OSError as e:
+        raise OSError(
+            f"{out}: cannot write the outputs here ({e.strerror or e}); pass another --out"
+        ) from None
+
+
+def even_size(width: int, height: int, max_height: int) -> tuple[int, int]:
+    """The video size: scaled down to at most ``max_height`` rows, both sides even (H.264 yuv420p)."""
+    s = min(1.0, max_height / height)
+    w, h = max(2, round(width * s)), max(2, round(height * s))
+    return w - w % 2, h - h % 2
+
+
+def _label(img: np.ndarray, text: str) -> None:
+    import cv2
+
+    scale = max(0.35, img.shape[0] / 640)
+    cv2.putText(
+        img, text, (6, int(18 * scale / 0.5)), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA
+    )
+    cv2.putText(
+        img,
+        text,
+        (6, int(18 * scale / 0.5)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        scale,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
+
+
+def write_side_by_side(
+    path: str | Path,
+    ego: np.ndarray,
+    body: BodySamples,
+    sample: int = 0,
+    max_height: int = 480,
+    fps: float = FPS,
+    bar: tqdm | None = None,
+) -> dict[str, list[int]]:
+    """The ego frames (T, H, W, 3) beside sample ``sample``'s rendered body (a square panel as tall as the
+    video), as an mp4 written atomically; returns the sizes ``{"ego": [w, h], "panel": [w, h]}``."""
+    import cv2
+
+    path = Path(path)
+    T, H, W = ego.shape[:3]
+    if body.joints.shape[1] != T:
+        raise ValueError(f"the body has {body.joints.shape[1]} frames, the video {T}")
+    w, h = even_size(W, H, max_height)
+    view = BodyViewConfig(width=h, height=h)
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")
+    try:
+        with VideoWriter(partial, w + h, h, fps=fps) as writer:
+            panels = render_body_frames(body.joints[sample], body.rotations[sample], view)
+            for t, panel in enumerate(panels):
+                left = (
+                    ego[t] if (w, h) == (W, H) else cv2.resize(ego[t], (w, h), interpolation=cv2.INTER_AREA)
+                )
+                frame = np.concatenate([left, panel], axis=1)
+                _label(frame[:, :w], "ego video")
+                _label(frame[:, w:], f"body, sample {sample}")
+                writer.write(frame)
+                if bar is not None:
+                    bar.update(1)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
+    return {"ego": [w, h], "panel": [h, h]}
+
+
+def infer_video(
+    video: str | Path | SlamInput,
+    out: str | Path,
+    intrinsics: str | None = None,
+    fov: float | None = None,
+    options: InferOptions | None = None,
+    models: InferModels | None = None,
+    gravitynet: str | Path | None = None,
+    headnet: str | Path | None = None,
+    diffusion: str | Path | None = None,
+    slam_cache: str | Path | None = None,
+    progress: bool = True,
+) -> InferReport:
+    """Run EgoEgo end to end on a video and write every artifact into ``out`` (module docstring).
+
+    Args:
+        video: a video file (any ffmpeg-readable format), a sequence folder, a frames folder, or a loaded
+            :class:`~egoego_lib.slam.inputs.SlamInput`.
+        out: the output folder (created).
+        intrinsics: ``"fx,fy,cx,cy"`` in pixels; or ``fov``: vertical field of view, degrees. A raw video
+            needs one of them.
+        options: :class:`InferOptions`.
+        models: loaded models (else ``gravitynet`` / ``headnet`` / ``diffusion`` run folders, each
+            defaulting to the tiny-profile run, trained on first use).
+        slam_cache: keep / reuse the SLAM result in this folder (one folder per video: the video itself is
+            not hashed, only the SLAM settings).
+        progress: show a progress bar per stage.
+
+    Raises :class:`InferError` (``.stage`` names the failed stage) after writing what was done so far.
+    Degraded results (SLAM lost frames, black frames...) do not raise: they are listed in
+    ``report.warnings`` and summary.json, and issued as :class:`Stage1Warning`.
+    """
+    o = options or InferOptions()
+    out = Path(out)
+    report = InferReport(out=out, facts={"samples": o.samples, "seed": o.seed, "options": asdict(o)})
+    stage = _Stages(report, progress)
+    try:
+        with stage("output"):
+            _check_writable(out)
+        runs = (gravitynet, headnet, diffusion)
+        _run(video, out, intrinsics, fov, o, models, runs, slam_cache, report, stage)
+    finally:
+        if out.is_dir() and os.access(out, os.W_OK):
+            report.files["summary"] = out / ARTIFACTS["summary"]
+            write_json_atomic(report.files["summary"], report.summary())
+    for msg in report.warnings:
+        warnings.warn(msg, Stage1Warning, stacklevel=2)
+    return report
+
+
+def _run(
+    video: str | Path | SlamInput,
+    out: Path,
+    intrinsics: str | None,
+    fov: float | None,
+    o: InferOptions,
+    models: InferModels | None,
+    runs: tuple[str | Path | None, ...],
+    slam_cache: str | Path | None,
+    report: InferReport,
+    stage: _Stages,
+) -> None:
+    facts = report.facts
+    with stage("input"):
+        inp = video if isinstance(video, SlamInput) else load_input(video, intrinsics, fov)
+        facts["source"] = str(inp.source)
+        facts["input_fps"] = inp.fps
+        inp, note = resample_to_fps(inp)
+        if note:
+            report.warnings.append(note)
+        K = inp.intrinsics
+        facts.update(
+            frames=inp.num_frames,
+            fps=inp.fps,
+            size=[K.width, K.height],
+            intrinsics=K.params(),
+            fov_deg=[
+                float(np.degrees(2 * np.arctan(K.width / (2 * K.fx)))),
+                float(np.degrees(2 * np.arctan(K.height / (2 * K.fy)))),
+            ],
+        )
+    options2 = Stage2Options(sampler=SamplerConfig(method="ddim", steps=o.sampler_steps))
+    with stage("models"):
+        report.models = m = models or load_models(*runs, options=options2, progress=stage.progress)
+    with stage("flow"):
+        feats = flow_features(inp.frames, K.K, m.stage1.head.config.features)
+    with stage("stage1"), _torch_threads(o.torch_threads), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = estimate_head(
+            inp,
+            m.stage1,
+            "gt_free",
+            slam_config=ColmapConfig(mapper=o.mapper, num_threads=o.threads),
+            slam_cache_dir=slam_cache,
+            features=feats,
+        )
+        report.head = est
+        report.warnings += [w for w in est.warnings if w not in report.warnings]
+        report.warnings += [
+            str(w.message)
+            for w in caught
+            if issubclass(w.category, UserWarning) and str(w.message) not in report.warnings
+        ]
+        report.files["head"] = est.track.trajectory().save(out / ARTIFACTS["head"])
+        report.files["head_summary"] = write_json_atomic(
+            out / ARTIFACTS["head_summary"], est.summary() | {"trajectory": str(report.files["head"])}
+        )
+        facts["slam"] = None if est.slam is None else est.slam.summary()
+    with stage("diffusion"), _torch_threads(o.torch_threads):
+        body = m.stage2.predict(est.track.p, est.track.R, o.samples, o.seed)
+        assert body.joints.shape == (o.samples, inp.num_frames, 22, 3), body.joints.shape
+        report.body = body
+        report.files["body"] = save_body_samples(out / ARTIFACTS["body"], body, o.seed, m.runs["diffusion"])
+        for i, clip in enumerate(body.clips(Path(str(inp.source)).stem)):
+            report.files[f"sample{i}"] = clip.save(out / f"body_sample{i}.npz")
+    with stage("scene"):
+        points, rgb = scene_points(est, o.max_points)
+        facts["scene_points"] = len(points)
+        report.files["scene"] = skeleton_animation_html(
+            [body.joints[i] for i in range(body.num_samples)],
+            [f"sample {i}" for i in range(body.num_samples)],
+            out / ARTIFACTS["scene"],
+            camera_poses=camera_track(est),
+            frustum_fov_deg=(facts["fov_deg"][0], facts["fov_deg"][1]),
+            frustum_every=o.frustum_every,
+            points=points,
+            points_rgb=rgb,
+            title=f"EgoEgo: {Path(str(inp.source)).name}",
+            keyframe_stride=o.keyframe_stride,
+        )
+    with stage("video", total=inp.num_frames) as bar:
+        facts["video_size"] = write_side_by_side(
+            out / ARTIFACTS["video"], inp.frames, body, 0, o.max_video_height, inp.fps, bar
+        )
+        report.files["video"] = out / ARTIFACTS["video"]
+
+
+# --- the command ----------------------------------------------------------------------------------------
+def infer_command(
+    video: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="VIDEO")],
+    out: Path,
+    samples: int = 4,
+    intrinsics: str | None = None,
+    fov: float | None = None,
+    seed: int = 0,
+    steps: int = 50,
+    gravitynet: Path | None = None,
+    headnet: Path | None = None,
+    diffusion: Path | None = None,
+    mapper: Literal["global", "incremental"] = "global",
+    threads: int = 2,
+    slam_cache: Path | None = None,
+    progress: bool = True,
+) -> int:
+    """Full-body motion from any egocentric video (EgoEgo end to end: SLAM, GravityNet, HeadNet, diffusion).
+
+    Example: `egoego infer walk.mp4 --out outputs/infer/walk --fov 90 --samples 4`.
+
+    Camera: a video needs its intrinsics, --intrinsics fx,fy,cx,cy (pixels) or --fov DEG (vertical field of
+    view, principal point at the centre). The head track uses the gt_free protocol (first head pose level,
+    facing -y, at HeadNet's height prior; as `egoego head`).
+
+    Writes into OUT: body.npz (every sample: joints (N, T, 22, 3), rotations (N, T, 22, 3, 3), fps);
+    body_sample<i>.npz (each sample as a native motion clip); head.npz (the head trajectory, what
+    `egoego_lib.pipeline.stage2.load_head_track` reads) and head.json (stage 1's scale, gravity, warnings);
+    scene.html (a self-contained 3D viewer: the samples, the head camera's path, SLAM's points; opens from
+    disk, no server); side_by_side.mp4 (the video beside sample 0's body); summary.json (seconds per stage,
+    sizes, warnings, run folders, git state).
+
+    Models: the tiny-profile runs by default, cached in outputs/runs. A missing one is trained first
+    (minutes, once): the output says so, and that time is not part of the speed target (<= 60 s for 150
+    frames at 224 x 224 on 2 cores; bench/bench_infer.py).
+
+    Errors: `error: <stage>: <message>` and exit code 2; the files of the stages before it are kept.
+    Python: `egoego_lib.infer.infer_video` does the same and returns an `InferReport`.
+
+    Args:
+        video: A video file (.mp4, .mov, ...), or a sequence folder / frames folder as `egoego head` reads.
+        out: Output folder.
+        samples: Body samples to draw (all are written; the video shows sample 0).
+        intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels.
+        fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+        seed: Diffusion sampler seed.
+        steps: DDIM steps per 120-frame window.
+        gravitynet: GravityNet run folder (default: the tiny-profile run).
+        headnet: HeadNet run folder (default: the tiny-profile run).
+        diffusion: Diffusion run folder (default: the tiny-profile run).
+        mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
+        threads: CPU threads for SLAM.
+        slam_cache: Keep / reuse the SLAM result in this folder (one folder per video).
+        progress: Show progress bars.
+    """
+    try:
+        options = InferOptions(
+            samples=samples, seed=seed, sampler_steps=steps, mapper=mapper, threads=threads
+        )
+    except ValueError as e:
+        print(f"error: options: {e}", file=sys.stderr)
+        return 2
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            report = infer_video(
+                video,
+                out,
+                intrinsics,
+                fov,
+                options,
+                gravitynet=gravitynet,
+                headnet=headnet,
+                diffusion=diffusion,
+                slam_cache=slam_cache,
+                progress=progress,
+            )
+        except InferError as e:
+            cause = e.__cause__
+            if cause is not None and not isinstance(cause, EXPECTED_ERRORS):
+                traceback.print_exception(cause, file=sys.stderr)
+            print(f"error: {e.stage}: {e.message}", file=sys.stderr)
+            done = sorted(p.name for p in Path(out).glob("*") if p.is_file()) if Path(out).is_dir() else []
+            if done:
+                print(f"kept in {out}: {', '.join(done)}", file=sys.stderr)
+            return 2
+    for w in caught:
+        if issubclass(w.category, Stage1Warning):
+            print(f"warning: {w.message}", file=sys.stderr)
+    print(_digest(report))
+    return 0
+
+
+def _digest(report: InferReport) -> str:
+    """What the command prints: seconds per stage, where the files are, first-use training."""
+    lines = [f"{'stage':<34} seconds"]
+    for k, v in report.timings.items():
+        lines.append(f"  {STAGES[k]:<32} {v:7.2f}")
+    lines.append(f"  {'total':<32} {report.seconds:7.2f}")
+    m = report.models
+    if m is not None and m.trained:
+        lines.append(
+            f"  (models: trained {', '.join(m.trained)} on first use, now cached in outputs/runs; without it "
+            f"{report.seconds_without_training:.2f} s)"
+        )
+    else:
+        lines.append("  (models: loaded from their run folders, no training)")
+    f = report.facts
+    lines.append(
+        f"{f.get('frames')} frames, {f.get('samples')} samples, {f.get('scene_points', 0)} SLAM points in "
+        f"scene.html; files in {report.out}:"
+    )
+    lines += [f"  {p.name}" for k, p in report.files.items() if not k.startswith("sample")]
+    lines.append(f"  body_sample0..{f.get('samples', 1) - 1}.npz (one native clip per sample)")
+    if report.warnings:
+        lines.append(f"{len(report.warnings)} warnings (above, and in summary.json)")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "ARTIFACTS",
+    "STAGES",
+    "InferError",
+    "InferOptions",
+    "InferReport",
+    "infer_command",
+    "infer_video",
+    "write_side_by_side",
+]
