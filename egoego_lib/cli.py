@@ -10,8 +10,10 @@ from typing import Annotated, Literal
 
 import tyro
 
+from egoego_lib.eval.pipeline import evaluate_pipeline_command
 from egoego_lib.eval.stage1 import evaluate_stage1_command
 from egoego_lib.eval.stage2 import evaluate_stage2_command
+from egoego_lib.infer import infer_command
 from egoego_lib.motion.importer import (
     UNSPECIFIED_LICENCE,
     ImportOptions,
@@ -90,11 +92,16 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "synth": synth_command,
     "slam": slam_command,
     "head": head_command,
+    "infer": infer_command,
     "train": train_command,
     "reproduce": reproduce_cmd,
 }
 GROUPS: dict[str, dict[str, Callable[..., object]]] = {
-    "evaluate": {"stage1": evaluate_stage1_command, "stage2": evaluate_stage2_command},
+    "evaluate": {
+        "stage1": evaluate_stage1_command,
+        "stage2": evaluate_stage2_command,
+        "pipeline": evaluate_pipeline_command,
+    },
     "study": {
         "build": study_build_command,
         "analyze": study_analyze_command,

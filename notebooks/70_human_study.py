@@ -23,8 +23,8 @@
 # **SIMULATED** rater panel, clearly labelled as such, only to exercise the analysis (pairwise preferences
 # with exact tests, Bradley-Terry strengths, Fleiss' kappa, attention screening) and redraws the paper's
 # chart beside ours. No human judgments are collected here: the last section says how to run the study
-# with real raters. Study 1 (from ego video) needs the end-to-end pipeline's video methods; section 1 shows
-# what it is waiting for.
+# with real raters. Study 1 (from ego video: EgoEgo's whole pipeline against the video baselines PoseReg and
+# Kinpoly-OF) is built the same way from ARES-tiny's unseen-room sequences (section 2b).
 
 # %%
 # %matplotlib inline
@@ -39,12 +39,10 @@ from egoego_lib.study import (
     PAPER_HUMAN_STUDY,
     PAPER_NOTE,
     SOURCE_LABELS,
-    STUDY1_METHODS,
     AnalysisOptions,
     RaterModel,
     analyze,
     build_default_study,
-    missing_video_methods,
     panel_recovery,
     paper_figure,
     paper_qualities,
@@ -71,6 +69,8 @@ sim_lapse = 0.04  # chance an attentive simulated rater answers at random
 sim_inattentive = 0.1  # share of simulated raters who click at random
 bootstrap = 1000
 seed = 0
+study1_data = None  # None: ARES-tiny (the shared cache of notebooks 10-60); full: your ARES-style dataset
+study1_examples = 4  # study 1 examples (the paper: 10; each shows 4 sources and the ego video)
 
 # %%
 out = resolve(out_dir)
@@ -83,11 +83,6 @@ labels = dict(SOURCE_LABELS)
 # Every unordered pair of sources is asked once per example (C(4, 2) = 6 pairs), with left and right balanced
 # over examples and randomized (recorded in the key); attention checks put the ground truth against a
 # visibly corrupted copy (strong jitter, limbs swapped, knees bent backwards) and have a known answer.
-# Study 1 needs three video -> body methods that come with the end-to-end pipeline:
-
-# %%
-missing = missing_video_methods(None)
-display(Markdown(f"Study 1 waits for: {', '.join(f'`{m}` ({STUDY1_METHODS[m][0]})' for m in missing)}."))
 
 # %% [markdown]
 # ## 2. Building study 2 from our models
@@ -144,6 +139,34 @@ display(
 )
 
 # %% [markdown]
+# ## 2b. Building study 1 from the ego video
+#
+# Examples are 2-second windows of ARES-tiny's test sequences (an unseen room). The sources are the video
+# methods of the end-to-end pipeline (`egoego_lib.study.sources.study1_video_methods`): EgoEgo (SLAM +
+# GravityNet + HeadNet, then one diffusion sample), PoseReg and Kinpoly-OF (notebook 60's baselines), with
+# the ground truth; the page shows the ego video above the two motions. SLAM and flow come from the shared
+# cache, the runs from the run cache (trained if missing).
+
+# %%
+built1 = build_default_study(
+    out / "study1",
+    study=1,
+    profile=profile,
+    data=study1_data,
+    split=split,
+    examples=study1_examples,
+    seconds=seconds,
+    attention_checks=attention_checks,
+    seed=seed,
+    run_dirs=run_dirs,
+    run_root=run_root,
+)
+key1 = built1.key
+assert not key1.stand_ins, "study 1 is built from the real video methods"
+print(f"built {key1.study_id} in {built1.seconds:.1f} s: {len(key1.questions)} questions, {built1.page}")
+display(source_stills(out / "study1", key1, key1.examples[0]["example_id"]))
+
+# %% [markdown]
 # ## 3. The questionnaire
 #
 # `study2/rater/index.html` is one self-contained page (inline script and style, nothing from the
@@ -168,6 +191,10 @@ panel = simulate_panel(key, model, raters=simulated_raters, seed=seed)
 responses = write_responses_csv(panel.rows, study_dir / "simulated" / "responses_SIMULATED.csv")
 print(panel.label)
 print(f"{len(panel.rows)} simulated answers -> {responses}")
+model1 = RaterModel(paper_qualities(1), lapse=sim_lapse, inattentive=sim_inattentive)
+panel1 = simulate_panel(key1, model1, raters=simulated_raters, seed=seed + 1)
+responses1 = write_responses_csv(panel1.rows, out / "study1" / "simulated" / "responses_SIMULATED.csv")
+print(f"study 1: {len(panel1.rows)} simulated answers -> {responses1}")
 
 # %% [markdown]
 # ## 5. Analysis
@@ -181,6 +208,9 @@ print(f"{len(panel.rows)} simulated answers -> {responses}")
 result = analyze([responses], key, AnalysisOptions(bootstrap=bootstrap, seed=seed))
 (out / "analysis_SIMULATED.json").write_text(json.dumps(result, indent=1))
 display(Markdown(summary_markdown(result)))
+result1 = analyze([responses1], key1, AnalysisOptions(bootstrap=bootstrap, seed=seed))
+(out / "analysis_study1_SIMULATED.json").write_text(json.dumps(result1, indent=1))
+display(Markdown("**Study 1 (SIMULATED)**\n\n" + summary_markdown(result1)))
 
 # %% [markdown]
 # The simulation knows the truth, so we can check the analysis against it: the population's expected share
@@ -219,7 +249,7 @@ print(
 
 # %%
 display(paper_figure())
-fig = results_figure({2: result})
+fig = results_figure({1: result1, 2: result})
 fig.savefig(out / "human_study_SIMULATED.png", dpi=120)
 display(fig)
 print(PAPER_NOTE)
@@ -254,6 +284,10 @@ record_figures(
     questions=n_comparisons,
     attention_checks=n_attention,
     build_seconds=built.seconds,
+    study1_examples=len(key1.examples),
+    study1_build_seconds=built1.seconds,
+    study1_stand_ins=bool(key1.stand_ins),
+    **{f"study1_sim_rate_{r['first']}_vs_{r['second']}": r["rate_first"] for r in result1["pairs"]},
     raters=result["counts"]["raters"],
     raters_kept=result["counts"]["raters_kept"],
     fleiss_kappa=result["agreement"]["fleiss_kappa"],
@@ -262,6 +296,7 @@ record_figures(
     **{f"paper_{a}_vs_{b}": v for a, b, v in PAPER_HUMAN_STUDY[2]["rows"]},
 )
 assert result["_meta"]["simulated"] and result["issues"] == []
+assert result1["_meta"]["simulated"] and result1["issues"] == []
 assert n_comparisons == len(key.examples) * 6, "every pair of the 4 sources once per example"
 assert sum(bool(r["in_bootstrap"]) for r in recovery["pairs"]) >= len(recovery["pairs"]) - 2
 assert all(abs(r["observed"] - r["truth"]) < 0.2 for r in recovery["pairs"])
@@ -271,8 +306,9 @@ assert all(abs(r["observed"] - r["truth"]) < 0.2 for r in recovery["pairs"])
 #
 # * `egoego study build --out outputs/study2 --study 2` (tiny profile: these models; `--profile full --data
 #   DIR --runs diffusion=RUN avatarposer=RUN kinpoly_head=RUN` for yours) writes `rater/` (the page and
-#   clips), `key.json` (keep it from the raters) and `README.md`. Study 1 (`--study 1`) needs the video
-#   methods listed in section 1; `--stand-ins` builds it now with stage-2 stand-ins, labelled in the key.
+#   clips), `key.json` (keep it from the raters) and `README.md`. `--study 1` builds study 1 from the ego
+#   videos of an ARES dataset with the video methods (full profile: `--runs gravitynet=RUN headnet=RUN
+#   diffusion=RUN posereg=RUN kinpoly_of=RUN`).
 # * Give each rater the `rater/` folder (they open `rater/index.html`, works offline) and collect the
 #   downloaded CSVs, or run `egoego study serve outputs/study2` and open the printed 127.0.0.1 address on
 #   this machine; answers are saved in `outputs/study2/responses/`.

@@ -113,10 +113,12 @@ TIERS = {
     "study": 10,
     "viz": 10,
     "workbook": 11,
+    "infer": 11,
     "cli": 12,
 }
 """DESIGN.md: conventions -> geometry -> body -> motion -> scene/render/slam/flow -> models -> train ->
-pipeline -> eval -> study/viz -> cli. A module may import its own tier or lower tiers only."""
+pipeline -> eval -> study/viz -> cli. A module may import its own tier or lower tiers only. ``infer`` (video
+in, every artifact out: it writes the viz pages) and ``workbook`` sit between viz and cli."""
 
 
 def _module_imports(path: Path) -> set[str]:

@@ -15,8 +15,14 @@ run_dirs:
   diffusion: outputs/runs/full_diffusion
   avatarposer: outputs/runs/full_avatarposer
   kinpoly_head: outputs/runs/full_kinpoly_head
+  gravitynet: outputs/runs/full_gravitynet
+  headnet: outputs/runs/full_headnet
+  posereg: outputs/runs/full_posereg
+  kinpoly_of: outputs/runs/full_kinpoly_of
 simulated_raters: 20
 sim_lapse: 0.04
 sim_inattentive: 0.1
 bootstrap: 2000
 seed: 0
+study1_data: outputs/full/10_ares_synthesis/dataset
+study1_examples: 10

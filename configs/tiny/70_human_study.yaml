@@ -16,3 +16,5 @@ sim_lapse: 0.04
 sim_inattentive: 0.1
 bootstrap: 1000
 seed: 0
+study1_data: null
+study1_examples: 4

@@ -1,7 +1,8 @@
 """Stage-2 models: EgoEgo's head-conditioned diffusion (denoiser, schedule, DDPM/DDIM samplers) and the
 AvatarPoser-head and Kinpoly-Head baselines, all in the official 198-d canonical-window representation;
 stage-1 models: GravityNet (up vector from SLAM poses) and HeadNet (head angular velocity and step length
-from optical-flow features, :mod:`egoego_lib.models.flow_encoder`)."""
+from optical-flow features, :mod:`egoego_lib.models.flow_encoder`); the video baselines PoseReg and
+Kinpoly-OF (full body straight from optical-flow features, :mod:`egoego_lib.models.video_baselines`)."""
 
 from egoego_lib.models.baselines import AvatarPoserConfig, AvatarPoserHead, KinpolyHead, KinpolyHeadConfig
 from egoego_lib.models.common import HEAD_DIMS, Stage2Model, StepRandom, head_mask
@@ -29,11 +30,19 @@ from egoego_lib.models.diffusion import (
 from egoego_lib.models.flow_encoder import FlowFeatureConfig, flow_features, rigid_motion_fit
 from egoego_lib.models.gravitynet import GravityNet, GravityNetConfig, gravity_features
 from egoego_lib.models.headnet import HeadNet, HeadNetConfig, integrate_numpy, integrate_rotations
+from egoego_lib.models.video_baselines import (
+    VIDEO_BASELINE_KINDS,
+    KinpolyOF,
+    KinpolyOFConfig,
+    PoseReg,
+    PoseRegConfig,
+)
 
 __all__ = [
     "HEAD_DIMS",
     "MODEL_CONFIGS",
     "STAGE1_KINDS",
+    "VIDEO_BASELINE_KINDS",
     "AvatarPoserConfig",
     "AvatarPoserHead",
     "DenoiserConfig",
@@ -48,8 +57,12 @@ __all__ = [
     "HeadNetConfig",
     "KinpolyHead",
     "KinpolyHeadConfig",
+    "KinpolyOF",
+    "KinpolyOFConfig",
     "ModelConfig",
     "ModelKind",
+    "PoseReg",
+    "PoseRegConfig",
     "SamplerConfig",
     "Stage2Model",
     "StepRandom",

@@ -15,18 +15,32 @@ from egoego_lib.models.denoiser import DenoiserConfig
 from egoego_lib.models.diffusion import DiffusionModelConfig, HeadDiffusion
 from egoego_lib.models.gravitynet import GravityNet, GravityNetConfig
 from egoego_lib.models.headnet import HeadNet, HeadNetConfig
+from egoego_lib.models.video_baselines import KinpolyOF, KinpolyOFConfig, PoseReg, PoseRegConfig
 
-ModelKind = Literal["diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet"]
-ModelConfig = DiffusionModelConfig | AvatarPoserConfig | KinpolyHeadConfig | GravityNetConfig | HeadNetConfig
+ModelKind = Literal[
+    "diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet", "posereg", "kinpoly_of"
+]
+ModelConfig = (
+    DiffusionModelConfig
+    | AvatarPoserConfig
+    | KinpolyHeadConfig
+    | GravityNetConfig
+    | HeadNetConfig
+    | PoseRegConfig
+    | KinpolyOFConfig
+)
 MODEL_CONFIGS: dict[str, type] = {
     "diffusion": DiffusionModelConfig,
     "avatarposer": AvatarPoserConfig,
     "kinpoly_head": KinpolyHeadConfig,
     "gravitynet": GravityNetConfig,
     "headnet": HeadNetConfig,
+    "posereg": PoseRegConfig,
+    "kinpoly_of": KinpolyOFConfig,
 }
 STAGE1_KINDS: tuple[str, ...] = ("gravitynet", "headnet")
-"""Stage-1 models (head pose from video); the others are stage-2 models (body from head)."""
+"""Stage-1 models (head pose from video); :data:`VIDEO_BASELINE_KINDS` are the video -> body baselines
+(PoseReg, Kinpoly-OF); the others are stage-2 models (body from head)."""
 
 
 def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConfig:
@@ -41,6 +55,10 @@ def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConf
         return GravityNetConfig.preset(preset)
     if kind == "headnet":
         return HeadNetConfig.preset(preset)
+    if kind == "posereg":
+        return PoseRegConfig.preset(preset)
+    if kind == "kinpoly_of":
+        return KinpolyOFConfig.preset(preset)
     raise ValueError(f"unknown model kind {kind!r}; choose one of {sorted(MODEL_CONFIGS)}")
 
 
@@ -55,6 +73,10 @@ def build_model(config: ModelConfig) -> nn.Module:
         return GravityNet(config)
     if isinstance(config, HeadNetConfig):
         return HeadNet(config)
+    if isinstance(config, PoseRegConfig):
+        return PoseReg(config)
+    if isinstance(config, KinpolyOFConfig):
+        return KinpolyOF(config)
     raise TypeError(f"not a model config: {type(config).__name__}")
 
 

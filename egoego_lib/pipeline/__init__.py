@@ -1,5 +1,6 @@
 """Pipelines: stage 1 (head trajectory from an egocentric video, the hybrid of SLAM, GravityNet and
-HeadNet) and stage 2 (full body from a head trajectory); end to end joins later."""
+HeadNet), stage 2 (full body from a head trajectory), and the video baselines (full body straight from
+optical-flow features: PoseReg, Kinpoly-OF)."""
 
 from egoego_lib.pipeline.stage1 import (
     ROWS,
@@ -27,6 +28,7 @@ from egoego_lib.pipeline.stage2 import (
     save_head_track,
     window_starts,
 )
+from egoego_lib.pipeline.video_baselines import StartPose, VideoBaselinePredictor, predict_video_baseline
 
 __all__ = [
     "ROWS",
@@ -39,6 +41,8 @@ __all__ = [
     "Stage1Warning",
     "Stage2Options",
     "Stage2Predictor",
+    "StartPose",
+    "VideoBaselinePredictor",
     "body_from_head",
     "body_from_head_track",
     "default_models",
@@ -48,6 +52,7 @@ __all__ = [
     "head_of",
     "hybrid_tracks",
     "load_head_track",
+    "predict_video_baseline",
     "save_head_track",
     "window_starts",
     "yaw_aligned",

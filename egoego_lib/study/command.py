@@ -13,12 +13,23 @@ from typing import Annotated, Literal
 import tyro
 
 from egoego_lib.atomic import write_json_atomic
-from egoego_lib.paths import OUTPUTS, resolve
+from egoego_lib.paths import resolve
 from egoego_lib.study.analysis import AnalysisOptions, analyze, summary_markdown
 from egoego_lib.study.build import KEY_FILE, BuiltStudy, StudyConfig, build_study
 from egoego_lib.study.design import StudyError, StudyKey, StudyNumber
 from egoego_lib.study.render import RenderStyle
 from egoego_lib.train.command import RUNS
+
+VIDEO_RUN_KINDS: tuple[str, ...] = ("gravitynet", "headnet", "diffusion", "posereg", "kinpoly_of")
+"""Runs of study 1's video methods, in ``PipelineModels.load``'s order."""
+RUN_KINDS: tuple[str, ...] = (
+    "diffusion",
+    "avatarposer",
+    "kinpoly_head",
+    *VIDEO_RUN_KINDS[:2],
+    *VIDEO_RUN_KINDS[3:],
+)
+"""Every run ``--runs KIND=DIR`` may name."""
 
 Profile = Literal["tiny", "full"]
 
@@ -37,12 +48,12 @@ class ProfileDefaults:
 
 
 def profile_defaults(study: StudyNumber, profile: Profile) -> ProfileDefaults:
-    """``tiny``: data_tiny's 4 held-out clips (study 2) or the tiny ARES dataset of notebooks/10 (study 1)
-    cut into 2 s examples (6 of them for study 2: all there are), 2 attention checks, 320x240 clips.
+    """``tiny``: data_tiny's 4 held-out clips (study 2) or ARES-tiny (study 1: the dataset of notebooks 10
+    to 60, from the shared cache, built if missing) cut into 2 s examples (6 of them for study 2: all there are), 2 attention checks, 320x240 clips.
     ``full``: the paper's 10 examples of 4 s, 4 attention checks, 384x288 clips, your data."""
     if profile == "full":
         return ProfileDefaults(None, 10, 4.0, 2.0, 4, RenderStyle())
-    data = "data_tiny" if study == 2 else str(OUTPUTS / "tiny" / "10_ares_synthesis" / "dataset")
+    data = "data_tiny" if study == 2 else None  # study 1: ARES-tiny, resolved by build_default_study
     return ProfileDefaults(data, 10, 2.0, 1.0, 2, RenderStyle(width=320, height=240))
 
 
@@ -64,10 +75,25 @@ def build_default_study(
 ) -> BuiltStudy:
     """The study of the paper's design with this library's models: examples of the profile's data, the
     study's sources (see :mod:`egoego_lib.study.sources`), rendered and written to ``out``."""
-    from egoego_lib.study.sources import ares_examples, heldout_examples, study1_sources, study2_sources
+    from egoego_lib.eval.pipeline import PipelineModels
+    from egoego_lib.study.sources import (
+        ares_examples,
+        heldout_examples,
+        study1_sources,
+        study1_video_methods,
+        study2_sources,
+    )
 
     d = profile_defaults(study, profile)
     data = data if data is not None else d.data
+    r = dict(run_dirs or {})
+    for kind, folder in r.items():
+        if not resolve(folder).is_dir():
+            raise StudyError(f"--runs {kind}={folder}: no such run folder")
+    if data is None and study == 1 and profile == "tiny":
+        from egoego_lib.train.config import STAGE1_EVAL
+
+        data = STAGE1_EVAL.ensure(progress=progress)  # ARES-tiny (the shared cache of notebooks 10-60)
     if data is None:
         raise StudyError(
             f"the {profile} profile needs --data (study 2: native clips with a split; study 1: an ARES dataset)"
@@ -77,7 +103,12 @@ def build_default_study(
         sources = study2_sources(profile, run_dirs, run_root, seed=seed)
         chosen = heldout_examples(data, split, count, secs, min(d.min_seconds, secs), seed)  # type: ignore[arg-type]
     else:
-        sources = study1_sources(None, stand_ins, profile, run_dirs, run_root, seed=seed)
+        video = None
+        if not stand_ins:
+            if profile == "full" and not all(k in (run_dirs or {}) for k in VIDEO_RUN_KINDS):
+                raise StudyError(f"study 1, full profile: give --runs for {', '.join(VIDEO_RUN_KINDS)}")
+            video = study1_video_methods(PipelineModels.load(*(r.get(k) for k in VIDEO_RUN_KINDS)), seed=seed)
+        sources = study1_sources(video, stand_ins, profile, run_dirs, run_root, seed=seed)
         chosen = ares_examples(data, split, count, secs, min(d.min_seconds, secs), seed)
     config = StudyConfig(
         study=study,
@@ -93,10 +124,8 @@ def _parse_runs(runs: list[str] | None) -> dict[str, str]:
     out = {}
     for item in runs or []:
         kind, sep, folder = item.partition("=")
-        if not sep or kind not in ("diffusion", "avatarposer", "kinpoly_head"):
-            raise StudyError(
-                f"--runs {item!r}: use KIND=DIR with KIND diffusion, avatarposer or kinpoly_head"
-            )
+        if not sep or kind not in RUN_KINDS:
+            raise StudyError(f"--runs {item!r}: use KIND=DIR with KIND one of {', '.join(RUN_KINDS)}")
         out[kind] = folder
     return out
 
@@ -129,9 +158,10 @@ def study_build_command(
         attention_checks: Ground truth vs corrupted ground truth questions (expected answer in the key).
         min_watch_seconds: The answer buttons are enabled this long after a question appears.
         seed: Seed of the sides, the question order, the attention examples and the EgoEgo samples.
-        stand_ins: Study 1 only: stand in stage-2 models on the ground-truth head for the video methods that
-            do not exist yet (labelled as stand-ins in the key); without it study 1 stops and lists them.
-        runs: Trained stage-2 runs as KIND=DIR (diffusion, avatarposer, kinpoly_head); tiny default: the run cache.
+        stand_ins: Study 1 only: instead of the video methods (EgoEgo from video, PoseReg, Kinpoly-OF), stage-2
+            models on the ground-truth head, labelled as stand-ins in the key (quick; no SLAM).
+        runs: Trained runs as KIND=DIR (study 2: diffusion, avatarposer, kinpoly_head; study 1: gravitynet,
+            headnet, diffusion, posereg, kinpoly_of); tiny default: the run cache (trained on first use).
         run_root: The run cache of the tiny profile.
     """
     try:

@@ -9,19 +9,23 @@ Study 1 (full body from ego video): examples are ARES test sequences with their 
 PoseReg and Kinpoly-OF, and the ground truth (``study1_sources``). The video methods come from the
 end-to-end pipeline; pass them as ``video_methods={"egoego": f, "posereg": g, "kinpoly_of": h}``
 with ``f(example) -> MotionClip`` (``example.video`` is the ego video, ``example.sequence`` its
-ARES folder, ``example.frames`` the part shown). Until they exist, ``study1_sources`` refuses
-with the list of what is missing, or, with ``stand_ins=True``, fills the gaps with stage-2 models
-run on the ground-truth head, each marked as a stand-in in the key and the analysis.
+ARES folder, ``example.frames`` the part shown); ``study1_video_methods`` gives the library's three.
+Without them ``study1_sources`` refuses with the list of what is missing, or, with ``stand_ins=True``,
+fills the gaps with stage-2 models run on the ground-truth head, each marked as a stand-in in the key
+and the analysis.
 """
 
 from __future__ import annotations
 
+import warnings
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
+from egoego_lib.eval.pipeline import PipelineModels
 from egoego_lib.models import SamplerConfig
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.registry import Split, load_clips
@@ -208,6 +212,71 @@ def missing_video_methods(video_methods: Mapping[str, VideoMethod] | None) -> li
     return [n for n in STUDY1_METHODS if not (video_methods and n in video_methods)]
 
 
+def study1_video_methods(
+    models: PipelineModels | None = None,
+    protocol: Literal["official", "gt_free"] = "official",
+    sampler: SamplerConfig | None = None,
+    seed: int = 0,
+) -> dict[str, VideoMethod]:
+    """The three study-1 methods from the ego video of an ARES example: EgoEgo (stage 1 + stage 2, one
+    sample), PoseReg and Kinpoly-OF (``egoego_lib.pipeline.video_baselines``), with the trained runs of
+    ``models`` (None: the tiny-profile runs, trained on first use). Each runs once per sequence (SLAM and
+    flow features come from the shared cache) and returns the example's frames.
+
+    ``protocol``: ``official`` (default, as the paper's study, made with the release: the ground-truth
+    first head pose and heading; the baselines start from the ground-truth first frame) or ``gt_free``.
+    Either way the raters judge plausibility, which does not depend on where the body starts."""
+    from egoego_lib.pipeline.stage1 import estimate_head
+    from egoego_lib.pipeline.video_baselines import StartPose, VideoBaselinePredictor
+    from egoego_lib.synth.cache import slam_cache_dir
+    from egoego_lib.train.head_data import sequence_features
+
+    m = models or PipelineModels.load()
+    stage2 = Stage2Predictor(m.diffusion, Stage2Options(sampler=sampler or SamplerConfig("ddim", 50)))
+    baselines = {
+        "posereg": VideoBaselinePredictor(m.posereg),
+        "kinpoly_of": VideoBaselinePredictor(m.kinpoly_of),
+    }
+    cache: dict[Path, dict[str, MotionClip]] = {}
+
+    def whole_sequence(example: Example) -> dict[str, MotionClip]:
+        if example.sequence is None:
+            raise StudyError(
+                f"{example.example_id}: study 1 needs ARES examples (with their sequence folder)"
+            )
+        folder = Path(example.sequence)
+        if folder not in cache:
+            dataset, seq_id = folder.parent.parent, folder.name
+            features = sequence_features(dataset, seq_id, m.stage1.head.config.features)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # degraded-track notes: in the estimate
+                est = estimate_head(
+                    folder,
+                    m.stage1,
+                    protocol,
+                    slam_cache_dir=slam_cache_dir(dataset, seq_id),
+                    features=features,
+                )
+            seed_k = (seed * 1_000_003 + zlib.crc32(seq_id.encode())) % 2**31
+            out = {EGOEGO: stage2.predict(est.track.p, est.track.R, 1, seed_k).clip(0)}
+            gt = MotionClip.load(folder / "motion.npz")
+            start = StartPose.from_motion(gt.joints, gt.rotations) if protocol == "official" else None
+            for name, vb in baselines.items():
+                feats = sequence_features(dataset, seq_id, vb.features)
+                out[name] = vb.predict(feats, start or StartPose.canonical()).clip(0)
+            cache[folder] = out
+        return cache[folder]
+
+    def method(name: str) -> VideoMethod:
+        def motion(example: Example) -> MotionClip:
+            a, b = example.frames
+            return whole_sequence(example)[name].slice(a, b)
+
+        return motion
+
+    return {name: method(name) for name in STUDY1_METHODS}
+
+
 def study1_sources(
     video_methods: Mapping[str, VideoMethod] | None = None,
     stand_ins: bool = False,
@@ -226,10 +295,10 @@ def study1_sources(
     if missing and not stand_ins:
         names = ", ".join(f"{n} ({STUDY1_METHODS[n][0]})" for n in missing)
         raise StudyError(
-            f"study 1 needs video -> body methods that egoego_lib does not have yet: {names}. They come "
-            "with the end-to-end pipeline (stage 1 + stage 2, and the video baselines): pass them as "
-            "video_methods={name: example -> MotionClip}. To build the study now, pass stand_ins=True "
-            "(CLI: --stand-ins): stage-2 models on the ground-truth head, labelled as stand-ins in the key."
+            f"study 1 needs a video -> body method for: {names}. study1_video_methods() gives all three "
+            "(stage 1 + stage 2, and the video baselines); or pass your own as video_methods={name: example "
+            "-> MotionClip}; or stand_ins=True (CLI: --stand-ins): stage-2 models on the ground-truth head, "
+            "labelled as stand-ins in the key."
         )
     sources = [
         video_source(n, video_methods[n]) for n in STUDY1_METHODS if video_methods and n in video_methods

@@ -76,7 +76,8 @@ def resolve_config(
 
 def train_command(
     model: Annotated[
-        Literal["diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet"], tyro.conf.Positional
+        Literal["diffusion", "avatarposer", "kinpoly_head", "gravitynet", "headnet", "posereg", "kinpoly_of"],
+        tyro.conf.Positional,
     ],
     *,
     profile: Literal["tiny", "full"] = "tiny",
@@ -98,13 +99,15 @@ def train_command(
 
     Args:
         model: diffusion (EgoEgo), avatarposer (AvatarPoser, head only), kinpoly_head (Kinpoly-Head),
-            gravitynet (GravityNet) or headnet (HeadNet).
+            gravitynet (GravityNet), headnet (HeadNet), or a video baseline (body from optical flow): posereg
+            (PoseReg) or kinpoly_of (Kinpoly-OF).
         profile: tiny (small model, minutes on 2 CPU cores, data_tiny) or full (paper sizes and schedule).
         out: Run folder (checkpoint last.pt, config.json, loss.jsonl, git.diff).
         data: Stage 2 and gravitynet: folders of native clips, DIR:train or DIR:test picks a split of
-            DIR/split.json (tiny default: data_tiny:train; full: required). headnet: ARES dataset folders
-            (egoego synth output; their train split; tiny default: ARES-tiny's train rooms plus 8 more rooms).
-        holdout: Clip names (headnet: sequence ids) to leave out of training.
+            DIR/split.json (tiny default: data_tiny:train; full: required). headnet, posereg, kinpoly_of: ARES
+            dataset folders (egoego synth output; their train split; tiny default: ARES-tiny's train rooms plus
+            8 more rooms).
+        holdout: Clip names (headnet, posereg, kinpoly_of: sequence ids) to leave out of training.
         steps: Optimiser steps (profile default if omitted).
         batch_size: Global batch (split over DDP processes).
         lr: Adam learning rate.
@@ -134,14 +137,22 @@ def run_data_fingerprint(data: DataConfig | GravityDataConfig | HeadDataConfig) 
     return data_fingerprint(data)
 
 
-def cached_run(config: TrainConfig, root: str | Path = RUNS, progress: bool = True) -> Path:
-    """The run folder of ``config`` under ``root`` (``<model>-<hash of config and data>``), trained (or
-    finished) first if it is missing or incomplete; a completed run is reused as is."""
+def cached_run_dir(config: TrainConfig, root: str | Path = RUNS) -> tuple[Path, bool]:
+    """Where :func:`cached_run` keeps ``config``'s run (``<model>-<hash of config and data>``) and whether
+    a completed run is already there (nothing is trained)."""
     import hashlib
 
     key = json.dumps({"config": config.to_dict(), "data": run_data_fingerprint(config.data)}, sort_keys=True)
     run_dir = resolve(root) / f"{config.kind}-{hashlib.sha256(key.encode()).hexdigest()[:12]}"
-    if (run_dir / LAST).exists() and read_checkpoint(run_dir / LAST).get("complete"):
+    complete = (run_dir / LAST).exists() and bool(read_checkpoint(run_dir / LAST).get("complete"))
+    return run_dir, complete
+
+
+def cached_run(config: TrainConfig, root: str | Path = RUNS, progress: bool = True) -> Path:
+    """The run folder of ``config`` under ``root`` (``<model>-<hash of config and data>``), trained (or
+    finished) first if it is missing or incomplete; a completed run is reused as is."""
+    run_dir, complete = cached_run_dir(config, root)
+    if complete:
         return run_dir
     result: TrainResult = train(config, run_dir, progress=progress)
     return result.run_dir

@@ -2,8 +2,8 @@
 official sizes and schedule, for your own data on a GPU or a cluster).
 
 The data config depends on the model: stage-2 models train on clip windows (:class:`DataConfig`),
-GravityNet on simulated-SLAM head tracks of clips (:class:`GravityDataConfig`), HeadNet on ARES sequences
-(:class:`HeadDataConfig`). :meth:`TrainConfig.from_dict` reads the data config that the model kind names.
+GravityNet on simulated-SLAM head tracks of clips (:class:`GravityDataConfig`), HeadNet and the video
+baselines (PoseReg, Kinpoly-OF) on ARES sequences (:class:`HeadDataConfig`). :meth:`TrainConfig.from_dict` reads the data config that the model kind names.
 """
 
 from __future__ import annotations
@@ -92,7 +92,12 @@ class HeadDataConfig:
     """Frame pairs between training-window starts (windows of the model's ``window`` pairs)."""
 
 
-DATA_CONFIGS: dict[str, type] = {"gravitynet": GravityDataConfig, "headnet": HeadDataConfig}
+DATA_CONFIGS: dict[str, type] = {
+    "gravitynet": GravityDataConfig,
+    "headnet": HeadDataConfig,
+    "posereg": HeadDataConfig,
+    "kinpoly_of": HeadDataConfig,
+}
 """Data config class by model kind (stage-2 models: :class:`DataConfig`)."""
 
 STAGE1_EVAL = AresSpec("data_tiny/clips", SynthConfig(seed=0, scenes=4, skip_short=True), "test")
@@ -172,6 +177,8 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """The profile's config of a model. ``tiny`` trains on ``data_tiny``'s train split in about a minute
     per model on 2 CPU cores; ``full`` uses the paper sizes and the official optimisation (data to be given).
     """
+    if kind in ("posereg", "kinpoly_of"):
+        return _video_config(kind, profile)
     if kind in DATA_CONFIGS:
         return _stage1_config(kind, profile)
     if profile == "full":
@@ -227,14 +234,13 @@ def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
             log_every=100,
             profile="full",
         )
-    held_out = plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
     if kind == "gravitynet":
-        data = GravityDataConfig(exclude_windows=held_out)
+        data = GravityDataConfig(
+            exclude_windows=plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
+        )
         steps, batch, lr = 800, 32, 1e-3
     else:
-        data = HeadDataConfig(
-            datasets=(replace(STAGE1_EVAL, split="train"), STAGE1_TRAIN_EXTRA), exclude_windows=held_out
-        )
+        data = ares_tiny_train()
         steps, batch, lr = 1200, 16, 1e-3
     return TrainConfig(
         model=model_preset(kind, "tiny"),
@@ -248,6 +254,50 @@ def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
         ema_update_after=200,
         checkpoint_every=500,
         log_every=25,
+        profile="tiny",
+    )
+
+
+def ares_tiny_train() -> HeadDataConfig:
+    """The tiny profile's ARES training sequences (HeadNet's and the video baselines'): ARES-tiny's train
+    rooms plus :data:`STAGE1_TRAIN_EXTRA`, minus every sequence showing a motion window of ARES-tiny's
+    test rooms."""
+    held_out = plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
+    return HeadDataConfig(
+        datasets=(replace(STAGE1_EVAL, split="train"), STAGE1_TRAIN_EXTRA), exclude_windows=held_out
+    )
+
+
+def _video_config(kind: ModelKind, profile: Profile) -> TrainConfig:
+    """PoseReg / Kinpoly-OF: trained on exactly HeadNet's ARES sequences (tiny: :func:`ares_tiny_train`);
+    Adam with gradient clipping 1.0 as the stage-1 models."""
+    if profile == "full":
+        return TrainConfig(
+            model=model_preset(kind, "paper"),
+            data=HeadDataConfig(),
+            steps=100_000,
+            batch_size=32,
+            lr=1e-4,
+            grad_clip=1.0,
+            ema_beta=0.995,
+            ema_update_every=10,
+            checkpoint_every=5_000,
+            log_every=100,
+            profile="full",
+        )
+    steps = {"posereg": 2000, "kinpoly_of": 1200}[kind]
+    return TrainConfig(
+        model=model_preset(kind, "tiny"),
+        data=ares_tiny_train(),
+        steps=steps,
+        batch_size=16,
+        lr=1e-3,
+        grad_clip=1.0,
+        ema_beta=0.99,
+        ema_update_every=1,
+        ema_update_after=100,
+        checkpoint_every=200,
+        log_every=20,
         profile="tiny",
     )
 
@@ -266,6 +316,7 @@ __all__ = [
     "HeadDataConfig",
     "Profile",
     "TrainConfig",
+    "ares_tiny_train",
     "default_config",
     "with_overrides",
 ]

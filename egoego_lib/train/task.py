@@ -12,9 +12,10 @@ A task turns an optimiser step into a batch and a batch into a loss:
   statistics); :meth:`Task.state` is what inference needs besides the weights (stored in the
   checkpoint); :meth:`Task.summary` describes the data (stored in the checkpoint).
 
-Tasks of this module: :class:`Stage2Task` (head -> body windows, every stage-2 model). GravityNet's and
-HeadNet's tasks live in :mod:`egoego_lib.train.gravity_data` and :mod:`egoego_lib.train.head_data`;
-:func:`make_task` picks the task of a config.
+Tasks of this module: :class:`Stage2Task` (head -> body windows, every stage-2 model). GravityNet's,
+HeadNet's and the video baselines' (PoseReg, Kinpoly-OF) tasks live in :mod:`egoego_lib.train.gravity_data`,
+:mod:`egoego_lib.train.head_data` and :mod:`egoego_lib.train.video_data`; :func:`make_task` picks the task
+of a config.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import torch
 from torch import Tensor, nn
 
 from egoego_lib.conventions import POSE_DIMS
-from egoego_lib.models import StepRandom
+from egoego_lib.models import VIDEO_BASELINE_KINDS, StepRandom
 from egoego_lib.train.data import TrainingData, batch_indices, load_training_data
 
 
@@ -102,6 +103,10 @@ def make_task(config, state: dict[str, Any] | None = None, progress: bool = Fals
         from egoego_lib.train.gravity_data import GravityTask
 
         return GravityTask(data, config.batch_size, config.seed, window=config.model.window)
+    if isinstance(data, HeadDataConfig) and config.model.kind in VIDEO_BASELINE_KINDS:
+        from egoego_lib.train.video_data import VideoBaselineTask
+
+        return VideoBaselineTask(data, config.model, config.batch_size, config.seed, progress=progress)
     if isinstance(data, HeadDataConfig):
         from egoego_lib.train.head_data import HeadTask
 

@@ -88,9 +88,10 @@ def test_study_one_shows_the_ego_video_cut_to_the_example(tmp_path):
 
 def test_study_one_lists_the_missing_video_methods():
     with pytest.raises(StudyError) as err:
-        study1_sources()
-    for name in ("egoego", "posereg", "kinpoly_of", "stand_ins=True"):
+        study1_sources({"egoego": lambda ex: ex.clip})
+    for name in ("posereg", "kinpoly_of", "stand_ins=True"):
         assert name in str(err.value)
+    assert "egoego (" not in str(err.value)
 
 
 def test_heldout_examples_are_windows_of_the_test_split():
@@ -141,8 +142,10 @@ def test_cli_build_simulate_analyze(micro_runs, tmp_path, capsys):
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["questions"] == 6 and summary["attention_checks"] == 1
-    assert study_build_command(tmp_path / "s1", study=1, runs=runs) == 2
-    assert "posereg" in capsys.readouterr().err
+    # study 1 checks its run folders before loading (or training) anything
+    missing = f"posereg={tmp_path / 'no_such_run'}"
+    assert study_build_command(tmp_path / "s1", study=1, runs=[*runs, missing]) == 2
+    assert "no_such_run" in capsys.readouterr().err
     sim = tmp_path / "sim.csv"
     assert study_simulate_command(out, sim, raters=8) == 0
     capsys.readouterr()

@@ -1,0 +1,203 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 60 · The paper's five tables, ours beside them
+#
+# This notebook gathers every number the workbook measures into the paper's five tables (Sec. 4), puts
+# each beside the paper's, and checks the paper's claims ("ours is better than the baseline", "+S is
+# better than SLAM", ...) one by one on our numbers:
+#
+# * **Table 1** — full body from egocentric video: EgoEgo vs PoseReg vs Kinpoly-OF (`egoego evaluate
+#   pipeline`, run here on ARES-tiny's unseen-room test sequences);
+# * **Table 2** — head pose, SLAM vs ours, and **Table 4** — the head-pose ablation (notebook 40);
+# * **Table 3** — full body from the ground-truth head (notebook 50);
+# * **Table 5** — EgoEgo vs EgoEgo from the ground-truth head (with Table 1).
+#
+# Every table that involves video is given for both protocols: `official` (what the release does at test
+# time: the ground-truth first head pose and heading) and `gt_free` (no ground truth at all; what `egoego
+# infer` gives a user). The tables are written to `outputs/tables/` as Markdown, CSV and LaTeX (booktabs).
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+
+from egoego_lib.eval.results import pipeline_results, stage1_results, stage2_results
+from egoego_lib.eval.tables import (
+    TABLES,
+    available_protocols,
+    check_relations,
+    measured,
+    relation_counts,
+    relations_markdown,
+    render_table,
+    write_tables,
+)
+from egoego_lib.paths import resolve
+from egoego_lib.workbook import record_figures
+
+# %% tags=["parameters"]
+profile = "tiny"
+out_dir = "outputs/tiny/60_tables"
+tables_dir = "outputs/tables"  # Markdown, CSV and LaTeX of every table
+stage1_json = ""  # "": notebook 40's stage1_metrics.json (computed here if missing)
+stage2_json = ""  # "": notebook 50's metrics.json (computed here if missing)
+pipeline_json = ""  # "": run `egoego evaluate pipeline` here on ARES-tiny's test split
+dataset_dir = ""  # ARES dataset of the end-to-end evaluation ("": ARES-tiny from the shared cache)
+samples = 1  # stage-2 draws per sequence in the end-to-end evaluation (numbers are single-sample means)
+
+# %%
+out = resolve(out_dir)
+out.mkdir(parents=True, exist_ok=True)
+s1 = stage1_results(profile, stage1_json or None)
+s2 = stage2_results(profile, stage2_json or None)
+pipe = pipeline_results(profile, pipeline_json or None, dataset_dir or None, samples)
+sources = {"stage1": s1.metrics, "stage2": s2.metrics, "pipeline": pipe.metrics}
+for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pipeline (Tables 1, 5)", pipe)):
+    meta = res.metrics.get("_meta", {})
+    print(f"{name}: {res.origin}; data {meta.get('data')}; git {str(meta.get('git'))[:10]}")
+
+# %% [markdown]
+# ## 1. The tables
+#
+# Each table: our number, then the paper's (its ARES column; AMASS for Table 3), per metric, and in the
+# last column how many of the paper's claims about that row hold on our numbers. Below each table, every
+# claim with both sides' numbers. Lower is better for every metric (O_head is unitless, T_head, MPJPE and FS
+# are in mm, Accel in mm/frame²).
+
+# %%
+for spec in TABLES.values():
+    metrics = sources[spec.source]
+    for protocol in available_protocols(spec, metrics):
+        display(Markdown(f"### {spec.title} — `{protocol}`"))
+        display(Markdown(render_table(spec, metrics, protocol)))
+        display(Markdown(relations_markdown(check_relations(spec, metrics, protocol))))
+
+# %% [markdown]
+# ## 2. Which of the paper's claims hold
+#
+# Left: per table and protocol, the share of the paper's claims that hold on our numbers. Right: every
+# number we measured against the paper's, on log axes (points above the diagonal: ours is worse).
+
+# %%
+summary = write_tables(resolve(tables_dir), sources)
+labels = list(summary)
+held = [summary[k]["held"] / summary[k]["total"] for k in labels]
+pairs = []
+for key, spec in TABLES.items():
+    metrics = sources[spec.source]
+    for protocol in available_protocols(spec, metrics):
+        ours = measured(spec, metrics, protocol)
+        for row in spec.rows:
+            for m in spec.metrics:
+                a, b = ours[row.label][m], spec.paper_value(row, m)
+                if a is not None and b is not None and a > 0 and b > 0:
+                    pairs.append((key, protocol, m, b, a))
+fig, ax = plt.subplots(1, 2, figsize=(13, 4.6))
+ax[0].barh(range(len(labels)), held, color=["C2" if h == 1 else "C1" if h >= 0.5 else "C3" for h in held])
+ax[0].set_yticks(range(len(labels)), [f"{k} ({summary[k]['held']}/{summary[k]['total']})" for k in labels])
+ax[0].invert_yaxis()
+ax[0].set(xlim=(0, 1), xlabel="share of the paper's claims that hold on our numbers")
+markers = {"O_head": "o", "T_head": "s", "MPJPE": "^", "Accel": "v", "FS": "D"}
+for m, mk in markers.items():
+    pts = np.array([(b, a) for _, _, mm, b, a in pairs if mm == m])
+    if len(pts):
+        ax[1].scatter(pts[:, 0], pts[:, 1], marker=mk, label=m, alpha=0.7)
+lo = min(min(p[3], p[4]) for p in pairs) / 1.5
+hi = max(max(p[3], p[4]) for p in pairs) * 1.5
+ax[1].plot([lo, hi], [lo, hi], "k--", lw=1)
+ax[1].set(
+    xscale="log", yscale="log", xlabel="paper", ylabel="ours", title="every number, ours vs the paper's"
+)
+ax[1].legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(out / "relations.png", dpi=110)
+plt.show()
+print(relation_counts(summary))
+print(
+    f"tables written to {resolve(tables_dir)}: "
+    + ", ".join(sorted(p.name for p in resolve(tables_dir).iterdir()))
+)
+
+# %% [markdown]
+# ## 3. Where and why our numbers differ from the paper's
+#
+# The gaps are structural, and each has a cause we can name:
+#
+# * **Data.** The paper trains on AMASS (about 40 hours) and a 9.2k-sequence ARES built from Replica
+#   scenes, and tests on hundreds of sequences. The tiny profile has 17 real clips (109 s), 13 of them for
+#   training, and 4 ARES test sequences in one procedural room, two of them a cartwheel and a get-up from
+#   the floor: the means are dominated by those two, and rankings between close numbers are noise. Table 3
+#   here is data_tiny's 4 held-out DeepMimic clips; one of them runs 13 m in 4 s while no training window
+#   covers more than about 3.6 m, and the official min-max normalization clamps the root beyond the
+#   training range, so every method's T_head on that clip is metres off (notebook 50 shows the clip). Stage 2
+#   is trained on data_tiny's training clips, whose motions ARES-tiny's test sequences reuse in an unseen
+#   room (recorded in the pipeline JSON's `_meta`); the video baselines never saw them.
+# * **Scale.** Tiny models (a 4-layer, d=128 denoiser; HeadNet, GravityNet and the baselines under 0.5 M
+#   parameters each) trained for minutes on 2 CPU cores; the paper's models train for days on a GPU. The
+#   tiny diffusion model does not follow the head as closely as the paper's (Table 5's EE w/ GT T_head),
+#   and DDIM-50 samples are jerkier than the release's DDPM-1000 (Accel).
+# * **Body model.** One canonical SMPL-22 body with the public neutral mean shape, onto which CMU BVH and
+#   DeepMimic clips are retargeted (foot contacts are imperfect: FS of the ground truth itself is not zero).
+# * **SLAM.** pycolmap on clean renders gets rotations within a degree, so the paper's premise that
+#   SLAM rotations are poor (its DROID-SLAM O_head 0.62) does not hold here; HeadNet's integrated rotations
+#   and GravityNet can then only lose against what the `official` protocol hands the SLAM rows (the
+#   ground-truth first head pose, which with accurate rotations already fixes gravity).
+# * **Protocol.** `gt_free` numbers include the unknown initial heading: O_head near 2.5 means the heading
+#   is off by about a half turn, the same for every method; the `official` numbers are the ones to compare
+#   with the paper's.
+
+# %%
+d1 = sources["stage1"]["_diagnostics"]
+facts = {
+    "test sequences (Tables 1, 2, 4, 5)": len(sources["pipeline"]["_per_sequence"]),
+    "stage-2 trained on the test motions": sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions"),
+    "SLAM ATE, % of the path": round(d1["slam_ate_percent"], 2),
+    "SLAM O_head (official)": round(sources["stage1"]["official/slam"]["O_head"], 3),
+    "GravityNet error on real SLAM, deg": round(d1["gravity_err_deg"], 1),
+    "HeadNet scale error": round(d1["abs_scale_rel_err"], 3),
+    "EE w/ GT head T_head, mm (paper 29.1)": round(sources["pipeline"]["gt_head/EgoEgo"]["T_head"], 1),
+}
+display(Markdown("\n".join(f"* {k}: **{v}**" for k, v in facts.items())))
+
+# %%
+record_figures(
+    out,
+    tables_dir=str(resolve(tables_dir)),
+    relations={k: f"{v['held']}/{v['total']}" for k, v in summary.items()},
+    table1_official={
+        k: sources["pipeline"][f"official/{k}"]["MPJPE"] for k in ("EgoEgo", "PoseReg", "Kinpoly-OF")
+    },
+    table5_mpjpe={
+        "EE (official)": sources["pipeline"]["official/EgoEgo"]["MPJPE"],
+        "EE w/ GT": sources["pipeline"]["gt_head/EgoEgo"]["MPJPE"],
+    },
+    origins={"stage1": s1.origin, "stage2": s2.origin, "pipeline": pipe.origin},
+)
+# every table is there, for every protocol its sources have, in all three formats
+assert {k.split("/")[0] for k in summary} == set(TABLES), sorted(summary)
+assert all(
+    (resolve(tables_dir) / f"{k.split('/')[0]}_official.tex").is_file() for k in summary if "official" in k
+)
+assert all(np.isfinite([p[4] for p in pairs]))
+
+# %% [markdown]
+# ## Summary
+#
+# * All five tables, for both protocols, are in `outputs/tables/` (`tables.md` has them on one page,
+#   `relations.json` every claim with both sides' numbers), ready to paste into a report.
+# * `egoego evaluate stage1`, `egoego evaluate stage2` and `egoego evaluate pipeline` make the three
+#   metrics JSONs from the command line; `egoego_lib.eval.tables.write_tables` renders them.
+# * The full profile (`PROFILE=full make reproduce`) fills the same tables from your runs and datasets;
+#   give it the three JSON files (configs/full/60_tables.yaml).
