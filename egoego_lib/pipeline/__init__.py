@@ -1,6 +1,8 @@
 """Pipelines: stage 1 (head trajectory from an egocentric video, the hybrid of SLAM, GravityNet and
 HeadNet), stage 2 (full body from a head trajectory), and the video baselines (full body straight from
-optical-flow features: PoseReg, Kinpoly-OF)."""
+optical-flow features: PoseReg, Kinpoly-OF). ``pipeline.infer`` holds what end-to-end inference computes
+(models, SLAM points in the head track's world, body sample files); ``egoego_lib.infer`` runs it on a video
+and writes the viewer and the video."""
 
 from egoego_lib.pipeline.stage1 import (
     ROWS,

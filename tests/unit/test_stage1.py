@@ -71,7 +71,10 @@ def test_perfect_evidence_gives_the_ground_truth_in_the_official_protocol(seed):
     # SLAM units taken as metres: the track is off by the gauge scale, the rotations are still exact
     slam = metrics(rows["slam"])
     assert slam["O_head"] < 1e-4
-    assert (slam["T_head"] > 100.0) == (abs(units_per_metre - 1.0) > 0.2)
+    # every position is off by the gauge scale about the first one: T_head = |s - 1| x mean distance
+    # from the first head position (up to the eye offset, which stays in metres)
+    mean_dist_mm = 1000 * np.linalg.norm(GT_HEAD[:, :3, 3] - GT_HEAD[0, :3, 3], axis=1).mean()
+    assert slam["T_head"] == pytest.approx(abs(units_per_metre - 1.0) * mean_dist_mm, rel=0.02, abs=2.0)
 
 
 @settings(max_examples=8, deadline=None)
