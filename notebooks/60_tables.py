@@ -39,6 +39,7 @@ from egoego_lib.eval.tables import (
     available_protocols,
     check_relations,
     measured,
+    protocol_label,
     relation_counts,
     relations_markdown,
     render_table,
@@ -80,7 +81,7 @@ for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pi
 for spec in TABLES.values():
     metrics = sources[spec.source]
     for protocol in available_protocols(spec, metrics):
-        display(Markdown(f"### {spec.title} — `{protocol}`"))
+        display(Markdown(f"### {spec.title} — `{protocol_label(protocol)}`"))
         display(Markdown(render_table(spec, metrics, protocol)))
         display(Markdown(relations_markdown(check_relations(spec, metrics, protocol))))
 

@@ -119,3 +119,13 @@ def test_write_tables_writes_every_format_and_a_relations_summary(tmp_path):
     assert json.loads((tmp_path / "relations.json").read_text()) == json.loads(json.dumps(summary))
     page = (tmp_path / "tables.md").read_text()
     assert "Table 2" in page and "not measured" in page
+    stage2 = {
+        "diffusion": _entry(0.12, 90.0, 141.0, 10.0, 13.0),
+        "diffusion best-of-20 (oracle)": _entry(0.13, 95.0, 131.0, 10.0, 14.0),
+        "avatarposer": _entry(0.14, 69.0, 139.0, 23.0, 22.0),
+        "kinpoly_head": _entry(0.14, 87.0, 135.0, 12.0, 16.0),
+    }
+    t3 = write_tables(tmp_path / "t3", {"stage2": stage2})
+    assert set(t3) == {"table3/single sample", "table3/best of N (oracle)"}
+    assert (tmp_path / "t3" / "table3_best_of_N_oracle.tex").is_file()
+    assert t3["table3/best of N (oracle)"]["held"] == 8  # the oracle's MPJPE 131 beats both baselines
