@@ -73,7 +73,9 @@ def import_cmd(
 
 def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | None = None) -> int:
     """Run every notebook in order with papermill (parameters from configs/<profile>/); executed notebooks
-    and summary.<profile>.json under outputs/notebooks/. Stops at the first failing notebook.
+    and summary.<profile>.{md,json} (status, minutes, key figures, provenance per notebook) under
+    outputs/notebooks/, the five tables under outputs/tables/. Stops at the first failing notebook and
+    names it and its cell.
 
     Args:
         profile: tiny (minutes on 2 CPU cores) or full (your datasets, paper-size models).
