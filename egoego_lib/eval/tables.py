@@ -424,6 +424,9 @@ def write_tables(out_dir: str | Path, sources: Mapping[str, Mapping[str, Any] | 
     relations summary written to ``relations.json``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    for ext in ("md", "csv", "tex"):  # tables of an earlier run that this one may not rewrite
+        for old in out.glob(f"table[0-9]_*.{ext}"):
+            old.unlink()
     page = ["# The paper's tables, ours beside the paper's\n"]
     summary: dict[str, Any] = {}
     for key, spec in TABLES.items():

@@ -125,7 +125,10 @@ def test_write_tables_writes_every_format_and_a_relations_summary(tmp_path):
         "avatarposer": _entry(0.14, 69.0, 139.0, 23.0, 22.0),
         "kinpoly_head": _entry(0.14, 87.0, 135.0, 12.0, 16.0),
     }
+    (tmp_path / "t3").mkdir()
+    (tmp_path / "t3" / "table3_stale.md").write_text("from an earlier run")
     t3 = write_tables(tmp_path / "t3", {"stage2": stage2})
+    assert not (tmp_path / "t3" / "table3_stale.md").exists()
     assert set(t3) == {"table3/single sample", "table3/best of N (oracle)"}
     assert (tmp_path / "t3" / "table3_best_of_N_oracle.tex").is_file()
     assert t3["table3/best of N (oracle)"]["held"] == 8  # the oracle's MPJPE 131 beats both baselines
