@@ -444,7 +444,8 @@ def write_tables(out_dir: str | Path, sources: Mapping[str, Mapping[str, Any] | 
             )
             stem = f"{key}_{tag}"
             for fmt, ext in (("markdown", "md"), ("csv", "csv"), ("latex", "tex")):
-                write_text_atomic(out / f"{stem}.{ext}", render_table(spec, metrics, protocol, fmt))  # type: ignore[arg-type]
+                text = render_table(spec, metrics, protocol, fmt)  # type: ignore[arg-type]
+                write_text_atomic(out / f"{stem}.{ext}", text if text.endswith("\n") else text + "\n")
             checks = check_relations(spec, metrics, protocol)
             summary[f"{key}/{protocol_label(protocol)}"] = {
                 "held": sum(bool(c.holds) for c in checks),
