@@ -212,6 +212,26 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     )
 
 
+def _full_adam_config(
+    kind: ModelKind, data: GravityDataConfig | HeadDataConfig, steps: int, batch_size: int
+) -> TrainConfig:
+    """The full profile of the stage-1 models and the video baselines: paper preset, Adam 1e-4 with
+    gradient clipping 1.0, EMA 0.995 every 10 steps."""
+    return TrainConfig(
+        model=model_preset(kind, "paper"),
+        data=data,
+        steps=steps,
+        batch_size=batch_size,
+        lr=1e-4,
+        grad_clip=1.0,
+        ema_beta=0.995,
+        ema_update_every=10,
+        checkpoint_every=5_000,
+        log_every=100,
+        profile="full",
+    )
+
+
 def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """GravityNet / HeadNet. Tiny: the test motions of ARES-tiny never enter training (their clip windows
     are excluded); AdamW-like settings of the release are approximated by Adam with gradient clipping 1.0."""
@@ -221,19 +241,8 @@ def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
             if kind == "gravitynet"
             else HeadDataConfig()
         )
-        return TrainConfig(
-            model=model_preset(kind, "paper"),
-            data=data,
-            steps=200_000 if kind == "gravitynet" else 100_000,
-            batch_size=64 if kind == "gravitynet" else 8,
-            lr=1e-4,
-            grad_clip=1.0,
-            ema_beta=0.995,
-            ema_update_every=10,
-            checkpoint_every=5_000,
-            log_every=100,
-            profile="full",
-        )
+        big = kind == "gravitynet"
+        return _full_adam_config(kind, data, 200_000 if big else 100_000, 64 if big else 8)
     if kind == "gravitynet":
         data = GravityDataConfig(
             exclude_windows=plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
@@ -272,19 +281,7 @@ def _video_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """PoseReg / Kinpoly-OF: trained on exactly HeadNet's ARES sequences (tiny: :func:`ares_tiny_train`);
     Adam with gradient clipping 1.0 as the stage-1 models."""
     if profile == "full":
-        return TrainConfig(
-            model=model_preset(kind, "paper"),
-            data=HeadDataConfig(),
-            steps=100_000,
-            batch_size=32,
-            lr=1e-4,
-            grad_clip=1.0,
-            ema_beta=0.995,
-            ema_update_every=10,
-            checkpoint_every=5_000,
-            log_every=100,
-            profile="full",
-        )
+        return _full_adam_config(kind, HeadDataConfig(), 100_000, 32)
     steps = {"posereg": 2000, "kinpoly_of": 1200}[kind]
     return TrainConfig(
         model=model_preset(kind, "tiny"),
