@@ -67,7 +67,8 @@ class NotebookRun:
 def _provenance() -> dict[str, Any]:
     from egoego_lib.train.provenance import provenance
 
-    return provenance(seed=0) | {"seed": "per notebook (its parameters)"}
+    # seeds are per notebook (in its parameters); the run as a whole has none
+    return {k: v for k, v in provenance(seed=0).items() if k not in ("seed", "world_size")}
 
 
 def _key_figures(figures: dict[str, Any], limit: int = 6) -> str:
@@ -80,22 +81,22 @@ def _key_figures(figures: dict[str, Any], limit: int = 6) -> str:
 
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The reproduction summary as a Markdown page: per notebook status, minutes, key figures."""
-    rows = [
-        "| notebook | status | minutes | key figures |",
-        "|---|---|---|---|",
-        *(
-            f"| {r['notebook']} | {r['status']} | {r['seconds'] / 60:.1f} | "
-            f"{r['error'] or _key_figures(r['figures'])} |"
+    from egoego_lib.eval.report import markdown_table
+
+    table = markdown_table(
+        ("notebook", "status", "minutes", "key figures"),
+        [
+            (r["notebook"], r["status"], f"{r['seconds'] / 60:.1f}", r["error"] or _key_figures(r["figures"]))
             for r in summary["notebooks"]
-        ),
-    ]
+        ],
+    )
     total = sum(r["seconds"] for r in summary["notebooks"]) / 60
     p = summary["provenance"]
     return (
         f"# Reproduction summary ({summary['profile']} profile)\n\n"
         f"git {p.get('git')} (dirty: {p.get('dirty')}), {total:.1f} minutes in all; "
         f"executed notebooks in {summary['executed']}, tables in outputs/tables/, per-notebook figures in "
-        "each notebook's out_dir (figures.json).\n\n" + "\n".join(rows) + "\n"
+        "each notebook's out_dir (figures.json).\n\n" + table + "\n"
     )
 
 

@@ -29,13 +29,14 @@ def _read(path: Path) -> Results:
     return Results(json.loads(path.read_text()), f"read {path}")
 
 
-def _given_or_upstream(path: str | Path | None, upstream: Path) -> Path | None:
+def _given_or_upstream(path: str | Path | None, upstream: Path | None = None) -> Path | None:
+    """``path`` (which must exist), else ``upstream`` if it exists, else None."""
     if path:
         p = resolve(path)
         if not p.is_file():
             raise FileNotFoundError(f"{p}: no such metrics JSON")
         return p
-    return upstream if upstream.is_file() else None
+    return upstream if upstream is not None and upstream.is_file() else None
 
 
 def _need_tiny(profile: str, what: str) -> None:
@@ -86,8 +87,9 @@ def pipeline_results(
 ) -> Results:
     """Tables 1 and 5: ``path``, else ``evaluate_pipeline`` on ``dataset`` (default ARES-tiny) with the tiny
     runs (seconds once SLAM and the runs are cached)."""
-    if path:
-        return _read(_given_or_upstream(path, Path()))  # type: ignore[arg-type]
+    found = _given_or_upstream(path)
+    if found:
+        return _read(found)
     _need_tiny(profile, "end-to-end (egoego evaluate pipeline)")
     from egoego_lib.eval.pipeline import PipelineEvalConfig, evaluate_pipeline
     from egoego_lib.train.config import STAGE1_EVAL

@@ -115,8 +115,8 @@ def protocol_label(protocol: str) -> str:
 STAGE1_PROTOCOLS = ("official", "gt_free", "gt_free+yaw")
 PIPELINE_PROTOCOLS = ("official", "gt_free")
 
-TABLES: dict[str, TableSpec] = {
-    "table1": TableSpec(
+_SPECS: tuple[TableSpec, ...] = (
+    TableSpec(
         "table1",
         "Table 1: full-body motion from egocentric video",
         "pipeline",
@@ -129,7 +129,7 @@ TABLES: dict[str, TableSpec] = {
         PIPELINE_PROTOCOLS,
         _vs("EgoEgo", ("PoseReg", "Kinpoly-OF"), METRICS5),
     ),
-    "table2": TableSpec(
+    TableSpec(
         "table2",
         "Table 2: head pose, SLAM vs ours",
         "stage1",
@@ -138,7 +138,7 @@ TABLES: dict[str, TableSpec] = {
         STAGE1_PROTOCOLS,
         _vs("EgoEgo", ("SLAM",), ("O_head", "T_head")),
     ),
-    "table3": TableSpec(
+    TableSpec(
         "table3",
         "Table 3: full body from the ground-truth head (AMASS in the paper)",
         "stage2",
@@ -155,7 +155,7 @@ TABLES: dict[str, TableSpec] = {
         ),
         dataset=None,
     ),
-    "table4": TableSpec(
+    TableSpec(
         "table4",
         "Table 4: head-pose ablation (S: HeadNet scale, G: GravityNet)",
         "stage1",
@@ -174,7 +174,7 @@ TABLES: dict[str, TableSpec] = {
             Relation("Full model", "SLAM", "O_head"),
         ),
     ),
-    "table5": TableSpec(
+    TableSpec(
         "table5",
         "Table 5: EgoEgo (EE) vs EgoEgo from the ground-truth head (EE w/ GT)",
         "pipeline",
@@ -184,7 +184,8 @@ TABLES: dict[str, TableSpec] = {
         _vs("EE w/ GT", ("EE",), ("O_head", "T_head", "MPJPE")),
         transpose=True,
     ),
-}
+)
+TABLES: dict[str, TableSpec] = {spec.key: spec for spec in _SPECS}
 """The five tables, by key."""
 
 

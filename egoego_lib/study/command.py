@@ -22,13 +22,7 @@ from egoego_lib.train.command import RUNS
 
 VIDEO_RUN_KINDS: tuple[str, ...] = ("gravitynet", "headnet", "diffusion", "posereg", "kinpoly_of")
 """Runs of study 1's video methods, in ``PipelineModels.load``'s order."""
-RUN_KINDS: tuple[str, ...] = (
-    "diffusion",
-    "avatarposer",
-    "kinpoly_head",
-    *VIDEO_RUN_KINDS[:2],
-    *VIDEO_RUN_KINDS[3:],
-)
+RUN_KINDS: tuple[str, ...] = ("avatarposer", "kinpoly_head", *VIDEO_RUN_KINDS)
 """Every run ``--runs KIND=DIR`` may name."""
 
 Profile = Literal["tiny", "full"]

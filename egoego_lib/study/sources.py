@@ -137,8 +137,9 @@ def ground_truth_source() -> Source:
     return Source(GROUND_TRUTH, SOURCE_LABELS[GROUND_TRUTH], lambda ex: ex.clip, "the captured motion itself")
 
 
-def _example_seed(seed: int, example: Example) -> int:
-    return (seed * 1_000_003 + zlib.crc32(example.example_id.encode())) % 2**31
+def _seed_for(seed: int, key: str) -> int:
+    """A seed per example (or sequence) that does not depend on the order they are drawn in."""
+    return (seed * 1_000_003 + zlib.crc32(key.encode())) % 2**31
 
 
 def stage2_source(
@@ -155,7 +156,9 @@ def stage2_source(
     predictor = Stage2Predictor(load_run(run_dir), options or Stage2Options())
 
     def motion(example: Example) -> MotionClip:
-        body = predictor.predict(*head_of(example.clip), num_samples=1, seed=_example_seed(seed, example))
+        body = predictor.predict(
+            *head_of(example.clip), num_samples=1, seed=_seed_for(seed, example.example_id)
+        )
         return body.clip(0, name=f"{name} for {example.origin}")
 
     sampler = predictor.options.sampler
@@ -257,13 +260,12 @@ def study1_video_methods(
                     slam_cache_dir=slam_cache_dir(dataset, seq_id),
                     features=features,
                 )
-            seed_k = (seed * 1_000_003 + zlib.crc32(seq_id.encode())) % 2**31
-            out = {EGOEGO: stage2.predict(est.track.p, est.track.R, 1, seed_k).clip(0)}
+            out = {EGOEGO: stage2.predict(est.track.p, est.track.R, 1, _seed_for(seed, seq_id)).clip(0)}
             gt = MotionClip.load(folder / "motion.npz")
-            start = StartPose.from_motion(gt.joints, gt.rotations) if protocol == "official" else None
+            official = protocol == "official"
+            start = StartPose.from_motion(gt.joints, gt.rotations) if official else StartPose.canonical()
             for name, vb in baselines.items():
-                feats = sequence_features(dataset, seq_id, vb.features)
-                out[name] = vb.predict(feats, start or StartPose.canonical()).clip(0)
+                out[name] = vb.predict(sequence_features(dataset, seq_id, vb.features), start).clip(0)
             cache[folder] = out
         return cache[folder]
 
