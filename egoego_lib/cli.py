@@ -39,8 +39,12 @@ def import_cmd(
     licence: str = UNSPECIFIED_LICENCE,
     smplx_models: Path | None = None,
     fps: float = 30.0,
+    joint_map: Path | None = None,
+    strict_qa: bool = False,
+    test_subjects: list[str] | None = None,
 ) -> int:
-    """Import motion capture (BVH, DeepMimic JSON, AMASS npz, native npz; files or folders) as native clips.
+    """Import motion capture (BVH of any rig, CMU ASF/AMC, DeepMimic JSON, AMASS npz, native npz; files or
+    folders) as native clips on the canonical SMPL-22 body.
 
     Args:
         sources: Files or folders (searched recursively), any mix of formats.
@@ -48,21 +52,37 @@ def import_cmd(
         licence: Licence recorded for every imported clip.
         smplx_models: Optional SMPL-H model folder (AMASS: scale the root by the subject's leg length).
         fps: Output frame rate.
+        joint_map: YAML file 'source joint: smpl joint' for a BVH/ASF skeleton that is not recognised
+            (the error for an unknown skeleton prints the map it needs).
+        strict_qa: Fail clips whose QA is implausible instead of importing them with a warning.
+        test_subjects: CMU subjects to hold out: also write OUT/split.json (train = every other clip).
     """
-    report = import_sources(sources, out, ImportOptions(fps=fps, licence=licence, smplx_models=smplx_models))
+    options = ImportOptions(
+        fps=fps, licence=licence, smplx_models=smplx_models, joint_map=joint_map, strict_qa=strict_qa
+    )
+    report = import_sources(sources, out, options, test_subjects=tuple(test_subjects or ()))
     for _path, why in report.skipped:
         print(f"skipped: {why}", file=sys.stderr)
     for _path, why in report.failed:
         print(f"FAILED: {why}", file=sys.stderr)
+    for row in report.warned:
+        print(
+            f"QA warning: {row['name']} ({row['source']}): {'; '.join(row['qa_warnings'])}", file=sys.stderr
+        )
     summary = summarize_index(
         [r for r in read_index(out / "index.jsonl") if r["name"] in {i["name"] for i in report.imported}]
     )
+    folders: dict[str, int] = {}
+    for r in report.imported:
+        folders[r.get("folder", "")] = folders.get(r.get("folder", ""), 0) + 1
     print(
         json.dumps(
             {
                 "imported": len(report.imported),
                 "failed": len(report.failed),
                 "skipped": len(report.skipped),
+                "qa_warnings": len(report.warned),
+                "by_folder": folders,
                 "qa": summary,
             },
             indent=2,

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from egoego_lib.geometry.rotations import euler_to_matrix
+from egoego_lib.motion.articulated import END_SITE_SUFFIX, Articulated
 from egoego_lib.motion.clip import ClipError
 
-END_SITE_SUFFIX = " End Site"
 _ROT = {"Xrotation": "X", "Yrotation": "Y", "Zrotation": "Z"}
 _POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 
@@ -70,9 +70,12 @@ class BVH:
             rot_axes = "".join(_ROT[c] for c in chans if c in _ROT)
             rot_cols = [i for i, c in enumerate(chans) if c in _ROT]
             pos_cols = [(i, _POS[c]) for i, c in enumerate(chans) if c in _POS]
-            if pos_cols:  # position channels replace the offset (the root's is 0 in CMU files)
+            if pos_cols:
+                # The root's position channels add to its OFFSET (CMU files have a zero root offset; the
+                # Reallusion CC rig keeps the hip height there); other joints' replace it, as exporters
+                # that write six channels per joint repeat the offset in them.
                 for i, axis in pos_cols:
-                    local_t[:, axis] = values[:, i]
+                    local_t[:, axis] = values[:, i] + (self.offsets[j, axis] if p < 0 else 0.0)
             local_R = (
                 euler_to_matrix(rot_axes, np.deg2rad(values[:, rot_cols]))
                 if rot_axes
@@ -84,6 +87,22 @@ class BVH:
                 pos[:, j] = pos[:, p] + np.einsum("tij,tj->ti", rot[:, p], local_t)
                 rot[:, j] = rot[:, p] @ local_R
         return pos, rot
+
+    def articulated(self) -> Articulated:
+        """The skeleton and its motion by forward kinematics, file axes and units."""
+        pos, rot = self.forward_kinematics()
+        J = len(self.names)
+        return Articulated(
+            path=self.path,
+            names=self.names,
+            parents=self.parents,
+            rest=self.rest_positions(),
+            rest_rotations=np.broadcast_to(np.eye(3), (J, 3, 3)).copy(),
+            positions=pos,
+            rotations=rot,
+            fps=self.fps,
+            format="bvh",
+        )
 
 
 class _Tokens:

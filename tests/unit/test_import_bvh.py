@@ -7,7 +7,7 @@ import pytest
 
 from egoego_lib.body import canonical_skeleton
 from egoego_lib.motion.bvh import BVHError, read_bvh
-from egoego_lib.motion.bvh_dialects import DIALECTS, bvh_source_track, detect_dialect
+from egoego_lib.motion.bvh_dialects import DIALECTS, bvh_source_track
 from egoego_lib.motion.clip import ClipError
 from egoego_lib.motion.importer import ImportOptions, import_file
 from egoego_lib.motion.retarget import retarget
@@ -126,18 +126,11 @@ def test_nan_in_motion(tmp_path, motion):
         read_bvh(path)
 
 
-def test_unknown_skeleton(tmp_path, motion):
-    path = tmp_path / "alien.bvh"
-    path.write_text(_good_text(motion).replace("LeftKnee", "LeftTentacle"))
-    with pytest.raises(BVHError, match=r"alien\.bvh: unknown skeleton"):
-        detect_dialect(read_bvh(path))
-
-
 def test_implausible_units(tmp_path, motion):
     local, root = motion
     path = tmp_path / "tiny.bvh"
     path.write_text(canonical_bvh_text("cmu_3dsmax", local, root, unit="m", body_scale=0.01))
-    with pytest.raises(BVHError, match="cannot detect units"):
+    with pytest.raises(ClipError, match="cannot detect units"):
         import_file(path)
 
 

@@ -189,13 +189,13 @@ def test_batch_import_reports_bad_files_and_writes_index(tmp_path):
     (src / "README.txt").write_text("not motion")
     out = tmp_path / "out"
     report = import_sources([src], out, ImportOptions(licence="test"), progress=False)
-    assert {r["name"] for r in report.imported} == {"good", "native"}
+    assert {r["name"] for r in report.imported} == {"src-good", "sub-native"}
     assert [p for p, _ in report.failed] == [str(src / "bad.bvh")]
     assert [p for p, _ in report.skipped] == [str(src / "README.txt")]
-    assert sorted(p.name for p in out.iterdir()) == ["good.npz", "index.jsonl", "native.npz"]
+    assert sorted(p.name for p in out.iterdir()) == ["index.jsonl", "src-good.npz", "sub-native.npz"]
     rows = read_index(out / "index.jsonl")
     assert {"bone_length_spread_mm", "foot_on_floor_share", "median_head_height_m"} <= set(rows[0]["qa"])
-    assert all(r["licence"] == "test" for r in rows if r["name"] == "good")
+    assert all(r["licence"] == "test" for r in rows if r["name"] == "src-good")
 
 
 def test_cli_exits_nonzero_when_a_file_fails(tmp_path):

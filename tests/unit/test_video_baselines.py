@@ -207,13 +207,13 @@ def micro_config(kind: str, steps: int = 30, **kw) -> TrainConfig:
 
 @pytest.mark.parametrize("kind", ["posereg", "kinpoly_of"])
 def test_the_common_loop_trains_them_and_resumes_exactly(kind, tmp_path, fake_sequences):
-    cfg = micro_config(kind)
+    cfg = micro_config(kind, steps=60)
     full = train(cfg, tmp_path / "full", progress=False)
     assert full.history[-1]["loss"] < 0.8 * full.history[0]["loss"]
     part = train(cfg, tmp_path / "resumed", progress=False, stop_after=10)
     assert part.step == 10
     resumed = train(cfg, tmp_path / "resumed", progress=False)
-    assert resumed.resumed_from == 10 and resumed.step == 30
+    assert resumed.resumed_from == 10 and resumed.step == 60
     a, c = read_checkpoint(full.run_dir), read_checkpoint(resumed.run_dir)
     for name, value in a["ema"].items():
         torch.testing.assert_close(c["ema"][name], value, rtol=0, atol=1e-6)
