@@ -1,95 +1,263 @@
-"""Stage 2, Table 3 on held-out real mocap: EgoEgo's diffusion model vs the AvatarPoser-head and Kinpoly-Head
-baselines, each trained by the same loop on data_tiny's train split + the development mocap
-(``../shared/mocap``) minus a named held-out part, and evaluated on that part from the ground-truth head.
+"""Stage 2 on real captures none of the models trains on: EgoEgo's diffusion model against AvatarPoser-head
+and Kinpoly-Head, all trained alike (same data, augmentation, representation, loss options and steps) by the
+one training loop, evaluated from the ground-truth head (the paper's Table 3 protocol).
 
-    python bench/bench_stage2_accuracy.py [--samples 200] [--sampler ddim --steps 50]
+    python bench/bench_stage2_accuracy.py [--samples 10] [--no-fail]
 
-Training runs are cached under outputs/bench/stage2/ (keyed by config and data), so a rerun only evaluates.
-Prints Table 3 (first 120 frames, the paper's protocol; then whole clips), single-sample and best-of-N
-(an oracle), with the paper's numbers beside, and whether the diffusion model beats both baselines on
-MPJPE and FS. Takes ~20-30 min on 2 CPU cores the first time.
+Data: ``../shared/mocap`` + ``../shared/mocap_plus`` imported into ``outputs/mocap_train`` (once) with CMU
+subjects 05, 06 and 08 held out whole (49 clips, 4.5 min, in the DAZ, Reallusion CC and DeepMimic
+dialects); training = data_tiny's train split + the corpus's train split minus its Reallusion CC folder
+(weights trained on it may not be shipped). Training runs are cached under outputs/bench/stage2/.
+
+Printed: per model its parameters, steps and training seconds; Table 3 on the first 120 frames of each
+test clip and on whole clips (single sample = the mean over the draws of each draw's metrics; best of N =
+the oracle pick against the ground truth), for the head-relative default and the release's
+representation; Kinpoly-Head from the ground-truth first pose (its own evaluation, the ``official``
+protocol) and from its learned start (``gt_free``); the drift check on a 60 s walk; and the targets:
+
+- single sample, new default: MPJPE <= 0.9x the best baseline, FS <= 0.5x the best baseline,
+  T_head <= 30 mm and O_head <= 0.05 from the GT head;
+- no drift: on a 60 s walk the per-frame error of the last 10 s within 10 % of the first 10 s.
+
+Exits 1 when a target is missed (``--no-fail`` to explore). About 1 h on 2 CPU cores the first time.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
+from dataclasses import replace
 from pathlib import Path
-from typing import Literal
 
+import numpy as np
+import torch
 import tyro
 
+from egoego_lib.eval.metrics import evaluate_motion
+from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
     BENCH_RUNS,
-    MOCAP_HELD_OUT,
+    CORPUS,
+    TEST_SUBJECTS,
     Stage2EvalConfig,
-    ensure_dev_mocap,
+    corpus_benchmark_config,
+    ensure_corpus,
     evaluate_stage2,
-    mocap_benchmark_config,
-    oracle_name,
-    table3_markdown,
 )
-from egoego_lib.models import SamplerConfig
+from egoego_lib.models import SamplerConfig, build_model, num_parameters
+from egoego_lib.motion import ImportOptions, import_file
 from egoego_lib.paths import OUTPUTS
-from egoego_lib.pipeline import Stage2Options
-from egoego_lib.train import cached_run
+from egoego_lib.pipeline import Stage2Options, Stage2Predictor
+from egoego_lib.pipeline.stage2 import head_of
+from egoego_lib.train import cached_run, load_run
+
+METRICS = ("O_head", "T_head", "MPJPE", "PA-MPJPE", "Accel", "FS")
+KINDS = ("diffusion", "avatarposer", "kinpoly_head")
 
 
-def verdict(results: dict, suffix: str = "") -> list[str]:
-    """PASS/MISS lines: does the diffusion model (single sample; best-of-N oracle) beat both baselines?"""
-    oracle = next(k for k in results if k.startswith("diffusion best-of") and k.endswith("(oracle)" + suffix))
-    lines = []
-    for label, key in (("single sample", "diffusion" + suffix), ("best-of-N oracle", oracle)):
-        for m in ("MPJPE", "FS"):
-            d = results[key][m]
-            ap, kp = results["avatarposer" + suffix][m], results["kinpoly_head" + suffix][m]
-            ok = d < ap and d < kp
-            lines.append(
-                f"{'PASS' if ok else 'MISS'}  diffusion {label} {m} {d:.1f} vs avatarposer {ap:.1f}, kinpoly_head {kp:.1f}"
-            )
-    return lines
+def train_all(representation: str, steps: int) -> dict[str, Path]:
+    runs = {}
+    for kind in KINDS if representation != "official" else ("diffusion",):
+        cfg = corpus_benchmark_config(kind, CORPUS, representation, steps)  # type: ignore[arg-type]
+        t = time.perf_counter()
+        runs[kind] = cached_run(cfg, BENCH_RUNS)
+        print(f"{kind} [{representation}]: {runs[kind]} ({time.perf_counter() - t:.0f} s)", flush=True)
+    return runs
+
+
+def model_facts(run: Path) -> dict:
+    r = load_run(run)
+    hist = r.history
+    return {
+        "parameters": num_parameters(build_model(r.config.model)),
+        "steps": r.step,
+        "train_seconds": round(float(hist[-1]["seconds"]) if hist else float("nan"), 1),
+        "batch": r.config.batch_size,
+        "windows": None,
+    }
+
+
+def drift_check(run: Path, options: Stage2Options, seconds: float = 60.0) -> dict:
+    """Per-frame MPJPE in the first and last 10 s of a 60 s walk (the DeepMimic walk looped)."""
+    import pybullet_data
+
+    src = Path(pybullet_data.getDataPath()) / "data" / "motions" / "humanoid3d_walk.txt"
+    clip, _ = import_file(src, ImportOptions(loop_to_seconds=seconds))
+    pred = Stage2Predictor(load_run(run), options)
+    s = pred.predict(*head_of(clip), 1, seed=0)
+    j, g = s.joints[0], clip.joints.astype(np.float64)
+    err = np.linalg.norm((j - j[:, :1]) - (g - g[:, :1]), axis=-1).mean(-1) * 1000
+    n = int(10 * clip.fps)
+    return {
+        "seconds": round(clip.seconds, 1),
+        "MPJPE_first10s": float(err[:n].mean()),
+        "MPJPE_last10s": float(err[-n:].mean()),
+        "T_head_max_mm": float(np.linalg.norm(j[:, 15] - g[:, 15], axis=-1).max() * 1000),
+        "whole": evaluate_motion(j, s.rotations[0], g, clip.rotations.astype(np.float64)),
+    }
+
+
+def head_error_over_time(
+    runs: dict[str, Path], options: Stage2Options, clips: list
+) -> dict[str, list[float]]:
+    """Mean head position error (mm) per frame index over whole test clips, per run."""
+    out = {}
+    for name, run in runs.items():
+        pred = Stage2Predictor(load_run(run), options)
+        sums: dict[int, list[float]] = {}
+        for k, c in enumerate(clips):
+            s = pred.predict(*head_of(c), 1, seed=k)
+            e = np.linalg.norm(s.joints[0, :, 15] - c.joints[:, 15], axis=-1) * 1000
+            for t, v in enumerate(e):
+                sums.setdefault(t, []).append(float(v))
+        out[name] = [float(np.mean(sums[t])) for t in sorted(sums)]
+    return out
+
+
+def rows(results: dict, keys: list[str], facts: dict) -> list[list]:
+    out = []
+    for k in keys:
+        if k not in results:
+            continue
+        base = k.split(" ")[0]
+        f = facts.get(base, {})
+        out.append([k, *[results[k][m] for m in METRICS], f.get("parameters", ""), f.get("steps", "")])
+    return out
+
+
+def verdicts(res: dict, drift: dict, suffix: str = "") -> list[tuple[bool, str]]:
+    d = res["diffusion" + suffix]
+    base = {k: res[k + suffix] for k in ("avatarposer", "kinpoly_head")}
+    best_mpjpe = min(v["MPJPE"] for v in base.values())
+    best_fs = min(v["FS"] for v in base.values())
+    checks = [
+        (
+            d["MPJPE"] <= 0.9 * best_mpjpe,
+            f"MPJPE {d['MPJPE']:.1f} <= 0.9 x best baseline {best_mpjpe:.1f} = {0.9 * best_mpjpe:.1f}",
+        ),
+        (
+            d["FS"] <= 0.5 * best_fs,
+            f"FS {d['FS']:.2f} <= 0.5 x best baseline {best_fs:.2f} = {0.5 * best_fs:.2f}",
+        ),
+        (d["T_head"] <= 30.0, f"T_head {d['T_head']:.1f} mm <= 30 mm"),
+        (d["O_head"] <= 0.05, f"O_head {d['O_head']:.3f} <= 0.05"),
+    ]
+    if not suffix:
+        a, b = drift["MPJPE_first10s"], drift["MPJPE_last10s"]
+        checks.append(
+            (b <= 1.1 * a, f"60 s walk: last 10 s MPJPE {b:.1f} within 10 % of the first 10 s {a:.1f}")
+        )
+    return checks
 
 
 def main(
-    samples: int = 200,
-    sampler: Literal["ddpm", "ddim"] = "ddim",
+    samples: int = 10,
     steps: int = 50,
+    temperature: float = 0.0,
+    train_steps: int | None = None,
+    official: bool = True,
+    no_fail: bool = False,
     json_out: Path = OUTPUTS / "bench" / "stage2_accuracy.json",
 ) -> None:
     """Args:
-    samples: Draws per clip for the diffusion model (the paper's oracle uses 200).
-    sampler: ddpm (1000 steps, the paper) or ddim.
-    steps: DDIM steps.
+    samples: Draws per clip for the diffusion model (best of N picks among them; the paper: 200).
+    steps: DDIM steps per window.
+    temperature: Scale of the diffusion sampler's initial noise (0: the deterministic DDIM mode; 1: a
+        sample of the model's distribution).
+    train_steps: Optimiser steps of every model (default: the benchmark's, all alike).
+    official: Also train and evaluate the diffusion model in the release's representation.
+    no_fail: Exit 0 even when a target is missed.
     json_out: Where the metrics JSON goes.
     """
+    from egoego_lib.eval.stage2 import BENCH_STEPS
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
     t0 = time.perf_counter()
-    mocap = ensure_dev_mocap()
-    runs = []
-    for kind in ("diffusion", "avatarposer", "kinpoly_head"):
-        cfg = mocap_benchmark_config(kind, mocap)
-        t = time.perf_counter()
-        runs.append(cached_run(cfg, BENCH_RUNS))
-        print(f"{kind}: run {runs[-1]} ({time.perf_counter() - t:.0f} s)", flush=True)
-    cfg = Stage2EvalConfig(samples=samples, options=Stage2Options(sampler=SamplerConfig(sampler, steps)))
-    results = evaluate_stage2(mocap, runs, cfg, clips=MOCAP_HELD_OUT)
+    corpus = ensure_corpus()
+    n_steps = train_steps or BENCH_STEPS
+    runs = train_all("head_relative", n_steps)
+    official_runs = train_all("official", n_steps) if official else {}
+    opts = Stage2Options(sampler=SamplerConfig(method="ddim", steps=steps, temperature=temperature))
+    cfg = Stage2EvalConfig(samples=samples, options=opts)
+    results = evaluate_stage2(corpus, list(runs.values()), cfg, split="test")
+    learned = evaluate_stage2(
+        corpus, [runs["kinpoly_head"]], replace(cfg, kinpoly_start="learned"), split="test"
+    )
+    for k, v in learned.items():
+        if not k.startswith("_"):
+            results[k.replace("kinpoly_head", "kinpoly_head (learned start)")] = v
+    if official_runs:
+        off = evaluate_stage2(corpus, [official_runs["diffusion"]], cfg, split="test")
+        results.update({k: v for k, v in off.items() if not k.startswith("_")})
+    facts = {k: model_facts(v) for k, v in runs.items()}
+    drift = drift_check(runs["diffusion"], opts)
+    drift_official = drift_check(official_runs["diffusion"], opts) if official_runs else None
+    test_clips = [c for c in _test_clips(corpus)]
+    over_time = head_error_over_time(
+        {
+            "head_relative": runs["diffusion"],
+            **({"official": official_runs["diffusion"]} if official_runs else {}),
+        },
+        opts,
+        test_clips,
+    )
+    results["_bench"] = {
+        "models": facts,
+        "official_models": {k: model_facts(v) for k, v in official_runs.items()},
+        "drift_60s_walk": drift,
+        "drift_60s_walk_official": drift_official,
+        "head_error_over_time_mm": over_time,
+        "test_subjects": list(TEST_SUBJECTS),
+        "sampler": {"method": "ddim", "steps": steps, "temperature": temperature, "samples": samples},
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
     json_out.parent.mkdir(parents=True, exist_ok=True)
-    json_out.write_text(json.dumps(results, indent=1) + "\n")
+    json_out.write_text(json.dumps(results, indent=1, allow_nan=False, default=float) + "\n")
+
+    head = ["method", *METRICS, "parameters", "steps"]
+    oracle = f"diffusion best-of-{samples} (oracle)"
+    for title, suffix in (
+        ("first 120 frames of each clip (the paper's protocol)", ""),
+        ("whole clips", " [whole]"),
+    ):
+        keys = [
+            "diffusion",
+            oracle,
+            "avatarposer",
+            "kinpoly_head",
+            "kinpoly_head (learned start)",
+            "diffusion (official repr.)",
+            "diffusion (official repr.) best-of-{samples} (oracle)".replace("{samples}", str(samples)),
+        ]
+        print(f"\n## Table 3 on held-out CMU subjects {', '.join(TEST_SUBJECTS)}: {title}\n")
+        print(markdown_table(head, rows(results, [k + suffix for k in keys], facts)))
     print(
-        f"\nheld out: {', '.join(MOCAP_HELD_OUT)}; sampler {sampler}{'' if sampler == 'ddpm' else f'-{steps}'}; N = {samples}"
+        f"\nDDIM-{steps}, temperature {temperature}, N = {samples}; every model {n_steps} steps at batch "
+        f"{facts['diffusion']['batch']}; parameters: "
+        + ", ".join(f"{k} {v['parameters']:,}" for k, v in facts.items())
     )
-    print(f"training data: data_tiny:train + {mocap} minus the held-out clips\n")
-    print("## Table 3, first 120 frames per clip (the paper's protocol)\n")
-    print(table3_markdown(results))
-    print("\n" + "\n".join(verdict(results)))
     print(
-        f"\n## Whole clips (windows of 120: prefix {cfg.options.overlap} + cross-fade {cfg.options.blend})\n"
+        f"60 s walk (head-relative): MPJPE first 10 s {drift['MPJPE_first10s']:.1f} mm, last 10 s "
+        f"{drift['MPJPE_last10s']:.1f} mm, max head error {drift['T_head_max_mm']:.2f} mm"
+        + (
+            f"; official representation: {drift_official['MPJPE_first10s']:.1f} -> {drift_official['MPJPE_last10s']:.1f} mm, "
+            f"max head error {drift_official['T_head_max_mm']:.0f} mm"
+            if drift_official
+            else ""
+        )
     )
-    print(table3_markdown(results, whole=True))
-    print("\n" + "\n".join(verdict(results, " [whole]")))
-    print(
-        f"\nAPD (diversity, mm): {results['diffusion'].get('APD', float('nan')):.1f}; oracle key: {oracle_name('diffusion', samples)}"
-    )
-    print(f"total {time.perf_counter() - t0:.0f} s; metrics JSON: {json_out}")
+    checks = verdicts(results, drift) + verdicts(results, drift, " [whole]")
+    print("\n" + "\n".join(f"{'MET ' if ok else 'MISS'}  {msg}" for ok, msg in checks))
+    print(f"\ntotal {time.perf_counter() - t0:.0f} s; metrics JSON: {json_out}")
+    if not no_fail and not all(ok for ok, _ in checks):
+        sys.exit(1)
+
+
+def _test_clips(corpus: Path) -> list:
+    from egoego_lib.motion import load_clips
+
+    return load_clips(corpus, "test")
 
 
 if __name__ == "__main__":

@@ -24,25 +24,28 @@ import tyro
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
     BENCH_RUNS,
-    MOCAP_HELD_OUT,
-    ensure_dev_mocap,
-    mocap_benchmark_config,
+    corpus_benchmark_config,
+    ensure_corpus,
     sampler_tradeoff,
     seam_report,
     window_seconds,
 )
 from egoego_lib.models import SamplerConfig, build_model, model_preset
-from egoego_lib.motion import MotionClip
+from egoego_lib.motion import load_clips
 from egoego_lib.paths import OUTPUTS
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor
 from egoego_lib.train import LoadedRun, TrainConfig, cached_run, load_run
+from egoego_lib.train.config import DataConfig
 
 DDIM50, DDPM = SamplerConfig("ddim", 50), SamplerConfig("ddpm")
 
 
 def paper_preset_run(normalizer_from: LoadedRun) -> LoadedRun:
     torch.manual_seed(0)
-    cfg = TrainConfig(model=model_preset("diffusion", "paper"))
+    cfg = TrainConfig(
+        model=model_preset("diffusion", "paper", "head_relative"),
+        data=DataConfig(representation="head_relative"),
+    )
     model = build_model(cfg.model).eval()
     return LoadedRun(model, cfg, normalizer_from.normalizer, 0, Path("untrained"), {}, [])
 
@@ -52,8 +55,8 @@ def main(samples: int = 8, json_out: Path = OUTPUTS / "bench" / "stage2_speed.js
     samples: Draws per clip for the accuracy comparison.
     json_out: Where the numbers go.
     """
-    mocap = ensure_dev_mocap()
-    tiny = load_run(cached_run(mocap_benchmark_config("diffusion", mocap), BENCH_RUNS))
+    corpus = ensure_corpus()
+    tiny = load_run(cached_run(corpus_benchmark_config("diffusion", corpus), BENCH_RUNS))
     paper = paper_preset_run(tiny)
     print(f"torch threads: {torch.get_num_threads()}")
     timing = {
@@ -65,7 +68,7 @@ def main(samples: int = 8, json_out: Path = OUTPUTS / "bench" / "stage2_speed.js
     print("\n## Seconds per 120-frame window, one sample\n")
     print(markdown_table(["preset / sampler", "seconds"], [[k, v] for k, v in timing.items()], ".3f"))
 
-    clips = [MotionClip.load(mocap / f"{n}.npz") for n in MOCAP_HELD_OUT]
+    clips = load_clips(corpus, "test")[::6]  # every 6th held-out clip: 9 clips of the three dialects
     samplers = [DDPM, *(SamplerConfig("ddim", k) for k in (100, 50, 20, 10))]
     rows = sampler_tradeoff(tiny, clips, samplers, samples=samples)
     print(

@@ -21,6 +21,7 @@ from egoego_lib.motion.importer import (
     read_index,
     summarize_index,
 )
+from egoego_lib.pipeline.infer import body_command
 from egoego_lib.pipeline.stage1 import head_command
 from egoego_lib.slam.command import slam_command
 from egoego_lib.study.command import (
@@ -114,6 +115,7 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "synth": synth_command,
     "slam": slam_command,
     "head": head_command,
+    "body": body_command,
     "infer": infer_command,
     "train": train_command,
     "reproduce": reproduce_cmd,

@@ -325,7 +325,7 @@ def infer_video(
     models: InferModels | None = None,
     gravitynet: str | Path | None = None,
     headnet: str | Path | None = None,
-    diffusion: str | Path | None = None,
+    diffusion: str | Path | None = "default",
     slam_cache: str | Path | None = None,
     progress: bool = True,
 ) -> InferReport:
@@ -338,8 +338,9 @@ def infer_video(
         intrinsics: ``"fx,fy,cx,cy"`` in pixels; or ``fov``: vertical field of view, degrees. A raw video
             needs one of them.
         options: :class:`InferOptions`.
-        models: loaded models (else ``gravitynet`` / ``headnet`` / ``diffusion`` run folders, each
-            defaulting to the tiny-profile run, trained on first use).
+        models: loaded models (else ``gravitynet`` / ``headnet`` / ``diffusion`` runs: a folder, ``"default"``
+            (the shipped diffusion weights, the default for ``diffusion``) or ``"tiny"`` / None (the
+            tiny-profile run, trained on first use; the default for the stage-1 models)).
         slam_cache: keep / reuse the SLAM result in this folder (one folder per video: the video itself is
             not hashed, only the SLAM settings).
         progress: show a progress bar per stage.
@@ -464,7 +465,7 @@ def infer_command(
     steps: int = 50,
     gravitynet: Path | None = None,
     headnet: Path | None = None,
-    diffusion: Path | None = None,
+    diffusion: str = "default",
     mapper: Literal["global", "incremental"] = "global",
     threads: int = 2,
     slam_cache: Path | None = None,
@@ -485,7 +486,8 @@ def infer_command(
     disk, no server); side_by_side.mp4 (the video beside sample 0's body); summary.json (seconds per stage,
     sizes, warnings, run folders, git state).
 
-    Models: the tiny-profile runs by default, cached in outputs/runs. A missing one is trained first
+    Models: the shipped stage-2 diffusion weights (weights/stage2_diffusion) and the tiny-profile stage-1
+    runs by default, cached in outputs/runs. A missing one is trained first
     (minutes, once): the output says so, and that time is not part of the speed target (<= 60 s for 150
     frames at 224 x 224 on 2 cores; bench/bench_infer.py).
 
@@ -502,7 +504,8 @@ def infer_command(
         steps: DDIM steps per 120-frame window.
         gravitynet: GravityNet run folder (default: the tiny-profile run).
         headnet: HeadNet run folder (default: the tiny-profile run).
-        diffusion: Diffusion run folder (default: the tiny-profile run).
+        diffusion: Diffusion run: "default" (the shipped weights, weights/stage2_diffusion), "tiny" (the
+            tiny-profile run) or a run folder.
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.
         slam_cache: Keep / reuse the SLAM result in this folder (one folder per video).

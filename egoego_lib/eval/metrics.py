@@ -41,9 +41,11 @@ from egoego_lib.conventions import (
     FPS,
     HEAD,
     LEFT_ANKLE,
+    LEFT_TOE,
     NUM_JOINTS,
     PELVIS,
     RIGHT_ANKLE,
+    RIGHT_TOE,
     TOE_HEIGHT_THRESHOLD,
     assert_shape,
 )
@@ -311,12 +313,71 @@ def evaluate_head_track(
     return {"O_head": o_head(R_pred, R_gt), "T_head": t_head(pp, pg)}
 
 
+RELEASE_FLOOR_VEL = 0.005
+"""m/frame: a toe slower than this is static (the release's ``FLOOR_VEL_THRESH``)."""
+RELEASE_DBSCAN_EPS = 0.005
+RELEASE_DBSCAN_MIN_SAMPLES = 3
+
+
+def dbscan_1d(values: Float[Array, " N"], eps: float, min_samples: int) -> np.ndarray:
+    """Labels of sklearn's ``DBSCAN(eps, min_samples)`` on 1-D data (-1 = noise): core points have at least
+    ``min_samples`` values (themselves included) within ``eps``; clusters are chains of cores closer than
+    ``eps``; a border point joins the cluster of its nearest core."""
+    v = np.asarray(values, dtype=np.float64)
+    n = len(v)
+    labels = np.full(n, -1)
+    if n == 0:
+        return labels
+    order = np.argsort(v, kind="stable")
+    s = v[order]
+    count = np.searchsorted(s, s + eps, side="right") - np.searchsorted(s, s - eps, side="left")
+    core = count >= min_samples
+    lab_sorted = np.full(n, -1)
+    cid = -1
+    last_core = None
+    for i in range(n):
+        if not core[i]:
+            continue
+        if last_core is None or s[i] - s[last_core] > eps:
+            cid += 1
+        lab_sorted[i] = cid
+        last_core = i
+    core_idx = np.flatnonzero(core)
+    for i in np.flatnonzero(~core):
+        if len(core_idx) == 0:
+            break
+        k = core_idx[np.argmin(np.abs(s[core_idx] - s[i]))]
+        if abs(s[k] - s[i]) <= eps:
+            lab_sorted[i] = lab_sorted[k]
+    labels[order] = lab_sorted
+    return labels
+
+
+def release_floor_height(joints: Float[Array, "T 22 3"]) -> float:
+    """The release's ``determine_floor_height_and_contacts`` on a (predicted) motion: the heights of both
+    toes (joints 10, 11) in frames where they move less than 5 mm to the next frame (the last frame repeats
+    its speed), 1-D DBSCAN (eps 5 mm, 3 samples), and the smallest median over the labels, noise (-1)
+    included as the release loops over ``np.unique(labels)``; 0 when no toe is ever static."""
+    j = np.asarray(joints, dtype=np.float64)
+    heights = []
+    for toe in (LEFT_TOE, RIGHT_TOE):
+        seq = j[:, toe]
+        vel = np.linalg.norm(seq[1:] - seq[:-1], axis=1) if len(seq) > 1 else np.zeros(0)
+        vel = np.append(vel, vel[-1] if len(vel) else 0.0)
+        heights.append(seq[vel < RELEASE_FLOOR_VEL, 2])
+    h = np.concatenate(heights)
+    if len(h) == 0:
+        return 0.0
+    labels = dbscan_1d(h, RELEASE_DBSCAN_EPS, RELEASE_DBSCAN_MIN_SAMPLES)
+    return float(min(np.median(h[labels == lab]) for lab in np.unique(labels)))
+
+
 def evaluate_motion(
     pred_joints: Float[Array, "T 22 3"],
     pred_rot: Float[Array, "T 22 3 3"],
     gt_joints: Float[Array, "T 22 3"],
     gt_rot: Float[Array, "T 22 3 3"],
-    floor_height_pred: float = 0.0,
+    floor_height_pred: float | None = None,
     floor_height_gt: float = 0.0,
     fps: float = FPS,
 ) -> dict[str, float]:
@@ -325,8 +386,8 @@ def evaluate_motion(
 
     Preprocessing: the prediction and the ground truth are **each** translated so that their own frame-0
     head x, y is (0, 0) (z untouched, rotations unchanged). The ground truth is expected floor-shifted
-    (floor at z = 0); the prediction's floor height (estimated separately in the official code) enters only
-    FS through ``floor_height_pred``.
+    (floor at z = 0); the prediction's floor height enters only FS through ``floor_height_pred``, which by
+    default is estimated from the prediction as the release does (:func:`release_floor_height`).
 
     Args:
         pred_joints, gt_joints: (T, 22, 3) global joint positions, metres.
@@ -351,6 +412,8 @@ def evaluate_motion(
     _need_frames("evaluate_motion (Jitter)", len(jp), 4)
     jp = zero_initial_head_xy(jp)
     jg = zero_initial_head_xy(jg)
+    if floor_height_pred is None:
+        floor_height_pred = release_floor_height(jp)
     return {
         "O_head": o_head(Rp[:, HEAD], Rg[:, HEAD]),
         "T_head": t_head(jp[:, HEAD], jg[:, HEAD]),

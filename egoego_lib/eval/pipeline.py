@@ -102,13 +102,13 @@ class PipelineModels:
         posereg: str | Path | None = None,
         kinpoly_of: str | Path | None = None,
     ) -> PipelineModels:
-        """The given run folders, or the tiny-profile runs from the run cache (trained on first use)."""
+        """The given runs (:func:`~egoego_lib.pipeline.registry.resolve_run`: a folder, ``default`` or
+        ``tiny``), or the tiny-profile runs from the run cache (trained on first use)."""
+        from egoego_lib.pipeline.registry import resolve_run
         from egoego_lib.pipeline.stage1 import default_models
-        from egoego_lib.train.command import cached_run
-        from egoego_lib.train.config import default_config
 
         def run(path: str | Path | None, kind: str) -> LoadedRun:
-            loaded = load_run(path if path is not None else cached_run(default_config(kind, "tiny")))  # type: ignore[arg-type]
+            loaded = load_run(resolve_run(path, kind)[0])
             if loaded.config.kind != kind:
                 raise CheckpointError(f"{loaded.path}: a {loaded.config.kind} run, not a {kind} run")
             return loaded

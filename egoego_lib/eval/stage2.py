@@ -33,15 +33,14 @@ from tqdm.auto import tqdm
 from egoego_lib.eval.metrics import PAPER_METRICS, apd, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
-from egoego_lib.models import ModelKind, SamplerConfig
+from egoego_lib.models import ModelKind, SamplerConfig, model_preset
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.importer import ImportOptions, import_sources
 from egoego_lib.motion.registry import clip_paths
-from egoego_lib.motion.windows import WindowConfig
 from egoego_lib.paths import OUTPUTS, REPO_ROOT
 from egoego_lib.pipeline.stage2 import Stage2Options, Stage2Predictor, head_of, window_starts
 from egoego_lib.train.checkpoint import LoadedRun, load_run
-from egoego_lib.train.config import DataConfig, TrainConfig, default_config
+from egoego_lib.train.config import STAGE2_VELOCITY_WEIGHT, TrainConfig, default_config
 from egoego_lib.train.provenance import git_state
 
 EvalProtocol = Literal["first120", "whole"]
@@ -51,51 +50,70 @@ MIN_FRAMES = 4
 """evaluate_motion needs 4 frames (Jitter); shorter clips are skipped and listed in _meta."""
 
 
-# --- the held-out benchmark on the development mocap ------------------------------------------------------
-DEV_MOCAP = REPO_ROOT.parent / "shared" / "mocap"
-"""The development mocap corpus (read-only, never copied into the repository; import it with
-``egoego import ../shared/mocap --out outputs/mocap_dev``)."""
-MOCAP_HELD_OUT: tuple[str, ...] = (
-    "131_03",
-    "60_04_scaled",
-    "humanoid3d_stealthy_walk",
-    "humanoid3d_zombie_walk",
-)
-"""The held-out part of the development mocap: CMU 131_03 ("start, hop, stop", 3dsMax skeleton), CMU salsa
-60_04 (DAZ skeleton), DeepMimic stealthy_walk and zombie_walk: one clip of each source and kind, none of
-which is trained on. Everything else of the corpus plus data_tiny's train split is training data."""
-BENCH_STEPS = {"diffusion": 6000, "avatarposer": 6000, "kinpoly_head": 6000}
-DEV_MOCAP_NATIVE = OUTPUTS / "mocap_dev"
-"""Where the benchmarks keep the development mocap as native clips (git-ignored outputs/)."""
+# --- the held-out benchmark on the real-capture corpus ----------------------------------------------------
+SHARED = REPO_ROOT.parent / "shared"
+CORPUS_SOURCES: tuple[Path, ...] = (SHARED / "mocap", SHARED / "mocap_plus")
+"""The development corpus (read-only, never copied into the repository): ../shared/mocap (CMU 131, 60,
+DeepMimic) and ../shared/mocap_plus (139 CMU takes of 16 subjects in four dialects)."""
+CORPUS = OUTPUTS / "mocap_train"
+"""The corpus as native clips (git-ignored): ``egoego import ../shared/mocap ../shared/mocap_plus --out
+outputs/mocap_train --test-subjects 05 06 08``."""
+TEST_SUBJECTS: tuple[str, ...] = ("05", "06", "08")
+"""CMU subjects held out of every stage-2 model's training, whole: 05 (walk, modern dance / ballet), 06
+(walk, basketball dribbling with turns), 08 (walks at several speeds, strides): 49 clips, 4.5 minutes,
+in all three skeleton dialects that carry them (DAZ, Reallusion CC, DeepMimic)."""
+NOT_SHIPPABLE_FOLDERS: tuple[str, ...] = ("cmu_iclone_cc",)
+"""Corpus folders whose README forbids committing weights trained on them: no benchmark model trains on
+them (the benchmark's diffusion model is the shipped default), but their held-out subjects are test clips."""
+BENCH_STEPS = 6000
+"""Optimiser steps of every benchmark model (all alike)."""
+BENCH_BATCH = 16
 BENCH_RUNS = OUTPUTS / "bench" / "stage2"
 """Cache of the benchmark's training runs (keyed by config and data)."""
 
 
-def ensure_dev_mocap(src: Path = DEV_MOCAP, out: Path = DEV_MOCAP_NATIVE) -> Path:
-    """Native clips of the development mocap, imported once into outputs/ (never into the repository)."""
-    if not all((out / f"{n}.npz").exists() for n in MOCAP_HELD_OUT):
-        if not src.exists():
-            raise FileNotFoundError(f"{src}: the development mocap is not here; the benchmark needs it")
-        import_sources([src], out, ImportOptions(), progress=False)
+def ensure_corpus(out: Path = CORPUS, sources: Sequence[Path] = CORPUS_SOURCES) -> Path:
+    """The corpus as native clips with its subject split, imported once into outputs/."""
+    if not (out / "split.json").exists():
+        missing = [str(s) for s in sources if not s.exists()]
+        if missing:
+            raise FileNotFoundError(f"{missing}: the real-capture corpus is not here; the benchmark needs it")
+        import_sources(list(sources), out, ImportOptions(), progress=False, test_subjects=TEST_SUBJECTS)
     return out
 
 
-def mocap_benchmark_config(kind: ModelKind, mocap: str | Path, steps: int | None = None) -> TrainConfig:
-    """The accuracy benchmark's training run: the tiny architectures and optimiser, trained longer on
-    data_tiny:train + the imported development mocap minus :data:`MOCAP_HELD_OUT` (windows every 15
-    frames, plus mirrored copies)."""
+def corpus_train_exclude(corpus: Path) -> tuple[str, ...]:
+    """Training-split clips of the folders weights may not be trained on (:data:`NOT_SHIPPABLE_FOLDERS`)."""
+    split = jsonlib.loads((corpus / "split.json").read_text())
+    return tuple(sorted(n for n in split["train"] if n.split("-", 1)[0] in NOT_SHIPPABLE_FOLDERS))
+
+
+def corpus_benchmark_config(
+    kind: ModelKind,
+    corpus: str | Path = CORPUS,
+    representation: Literal["official", "head_relative"] = "head_relative",
+    steps: int = BENCH_STEPS,
+    velocity_weight: float | None = None,
+) -> TrainConfig:
+    """A benchmark model: the tiny architecture and optimiser of the profile, trained longer on data_tiny's
+    train split + the corpus's train split (minus the unshippable folders), windows every 30 frames, with
+    the profiles' augmentation (mirror, speeds 0.8 and 1.25, yaw). Every stage-2 model alike."""
     base = default_config(kind, "tiny")
-    data = DataConfig(
-        sources=("data_tiny:train", str(mocap)),
-        exclude=MOCAP_HELD_OUT,
-        windows=WindowConfig(stride=15),
-        mirror=True,
+    data = replace(
+        base.data,
+        sources=("data_tiny:train", f"{corpus}:train"),
+        exclude=corpus_train_exclude(Path(corpus)),
+        representation=representation,
     )
+    if velocity_weight is None:  # the release's loss with the release's representation
+        velocity_weight = 0.0 if representation == "official" else STAGE2_VELOCITY_WEIGHT
+    v = velocity_weight
     return replace(
         base,
+        model=model_preset(kind, "tiny", representation, v),
         data=data,
-        steps=steps or BENCH_STEPS[kind],
-        batch_size=16,
+        steps=steps,
+        batch_size=BENCH_BATCH,
         checkpoint_every=500,
         profile="custom",
     )
@@ -115,10 +133,16 @@ class Stage2EvalConfig:
     """Sampler, windows and joint decoding of the stage-2 pipeline (default DDIM-50)."""
     seed: int = 0
     """Seed of the draws (clip k uses seed + k)."""
+    kinpoly_start: Literal["gt", "learned"] = "gt"
+    """Where Kinpoly-Head's rollout starts: the ground-truth first pose (Kinpoly's own evaluation; the
+    ``official`` protocol) or its learned initial pose (``gt_free``)."""
 
 
 def method_name(run: LoadedRun, taken: set[str]) -> str:
+    """The run's model kind, marked `` (official repr.)`` for a run in the release's representation."""
     name = run.config.kind
+    if getattr(run.config.data, "representation", "official") == "official":
+        name += " (official repr.)"
     if name in taken:
         name = f"{name} ({run.path.parent.name})"
     return name
@@ -146,7 +170,10 @@ def evaluate_predictor(
     for k, clip in enumerate(bar):
         gt = clip.slice(0, min(clip.num_frames, config.first_frames)) if protocol == "first120" else clip
         p, R = head_of(gt)
-        s = predictor.predict(p, R, n, seed=config.seed + k)
+        first = None
+        if predictor.method == "kinpoly_head" and config.kinpoly_start == "gt":
+            first = (gt.joints[0].astype(np.float64), gt.rotations[0].astype(np.float64))
+        s = predictor.predict(p, R, n, seed=config.seed + k, first_pose=first)
         rows = [evaluate_motion(s.joints[i], s.rotations[i], gt.joints, gt.rotations) for i in range(n)]
         mean = _mean(rows)
         if n >= 2:
@@ -226,6 +253,7 @@ def evaluate_stage2(
             ),
             "run": list(config.protocols),
             "single_sample": "mean over the N draws of each draw's metrics, then mean over clips",
+            "kinpoly_start": config.kinpoly_start,
             "oracle": "per clip the draw with the lowest MPJPE against the ground truth (paper: best of 200)",
         },
         "runs": run_meta,
@@ -260,7 +288,7 @@ def table3_markdown(results: dict, whole: bool = False) -> str:
 
 def evaluate_stage2_command(
     motions: Path,
-    run: list[Path],
+    run: list[str],
     json: Path,
     samples: int = 1,
     split: Literal["train", "test", "all"] = "all",
@@ -276,7 +304,8 @@ def evaluate_stage2_command(
 
     Args:
         motions: Folder of native clips to evaluate on.
-        run: One or more run folders (or checkpoint files) from `egoego train`.
+        run: One or more runs: folders (or checkpoint files) from `egoego train`, "default" (the shipped
+            diffusion weights) or "tiny" (the tiny-profile diffusion run).
         json: Output metrics JSON.
         samples: Draws per clip for the diffusion model (best-of-N uses them; the paper: 200).
         split: Use this split of MOTIONS/split.json (default: every clip).
@@ -293,7 +322,10 @@ def evaluate_stage2_command(
         options=Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps)),
         seed=seed,
     )
-    results = evaluate_stage2(motions, run, cfg, split, clips, progress)
+    from egoego_lib.pipeline.registry import resolve_run
+
+    runs = [resolve_run(r, "diffusion", progress)[0] for r in run]
+    results = evaluate_stage2(motions, runs, cfg, split, clips, progress)
     json.parent.mkdir(parents=True, exist_ok=True)
     json.write_text(jsonlib.dumps(results, indent=1) + "\n")
     print(table3_markdown(results))

@@ -27,11 +27,25 @@ from jaxtyping import Bool, Float
 from torch import Tensor, nn
 
 from egoego_lib.conventions import POSE_DIMS, WINDOW
-from egoego_lib.models.common import StepRandom, head_features, sinusoidal_embedding
+from egoego_lib.models.common import StepRandom, add_velocity_terms, head_features, sinusoidal_embedding
 from egoego_lib.models.transformer import SelfAttentionStack
 
 HEAD_FEATURES = 18
 """Per-frame head input of both baselines: normalized position (3), 6D (6), and their frame differences."""
+
+
+def baseline_features(cond: Float[Tensor, "B T C"], cond_dims: int) -> Float[Tensor, "B T F"]:
+    """Per-frame head input of a baseline: the release's 198-d condition -> :func:`head_track_features`
+    (18); a head-relative condition (15: displacement, height, velocity, 6D, angular velocity) as it is."""
+    if cond.shape[-1] != cond_dims:
+        raise ValueError(
+            f"condition has {cond.shape[-1]} dims per frame, the model was built for {cond_dims}"
+        )
+    return head_track_features(cond) if cond_dims == POSE_DIMS else cond
+
+
+def feature_dims(cond_dims: int) -> int:
+    return HEAD_FEATURES if cond_dims == POSE_DIMS else cond_dims
 
 
 def head_track_features(cond: Float[Tensor, "B T 198"]) -> Float[Tensor, "B T 18"]:
@@ -42,6 +56,15 @@ def head_track_features(cond: Float[Tensor, "B T 198"]) -> Float[Tensor, "B T 18
     out = torch.cat([h, vel], dim=-1)
     assert out.shape == (*cond.shape[:2], HEAD_FEATURES)
     return out
+
+
+def _cond_of(x0: Tensor, cond: Tensor | None, cond_dims: int) -> Tensor:
+    """The training condition: the window itself (official: its head dims are read) or the separate one."""
+    if cond_dims == POSE_DIMS:
+        return x0
+    if cond is None:
+        raise ValueError("a head-relative model trains on a separate condition (cond=None)")
+    return cond
 
 
 def _loss(pred: Tensor, x0: Tensor, kind: str) -> Tensor:
@@ -69,10 +92,17 @@ class AvatarPoserConfig:
     """Dropout (0 on CPU; see TOOLCHAIN.md)."""
     loss: Literal["l1", "l2"] = "l1"
     """Element-wise loss on the 198-d vector."""
+    cond_dims: int = POSE_DIMS
+    """Per-frame condition width: 198 (the release's layout, head features derived from it) or 15
+    (head-relative)."""
+    velocity_weight: float = 0.0
+    """Weight of the loss on frame-to-frame differences (as the diffusion model's; 0 = none)."""
 
     @classmethod
     def preset(cls, name: Literal["paper", "tiny"]) -> AvatarPoserConfig:
-        return cls() if name == "paper" else cls(d_model=128, n_layers=2, n_heads=4, d_ff=256)
+        # tiny: about as many parameters as the tiny diffusion denoiser (0.68 M vs 0.72 M), so that the
+        # comparison is between methods, not sizes
+        return cls() if name == "paper" else cls(d_model=160, n_layers=3, n_heads=4, d_ff=320)
 
 
 class AvatarPoserHead(nn.Module):
@@ -82,7 +112,7 @@ class AvatarPoserHead(nn.Module):
     def __init__(self, config: AvatarPoserConfig) -> None:
         super().__init__()
         self.config = c = config
-        self.embed = nn.Linear(HEAD_FEATURES, c.d_model)
+        self.embed = nn.Linear(feature_dims(c.cond_dims), c.d_model)
         self.register_buffer(
             "positions", sinusoidal_embedding(torch.arange(WINDOW + 1), c.d_model), persistent=False
         )
@@ -91,25 +121,31 @@ class AvatarPoserHead(nn.Module):
         )
         self.head = nn.Sequential(nn.Linear(c.d_model, c.d_model), nn.ReLU(), nn.Linear(c.d_model, POSE_DIMS))
 
-    def forward(self, cond: Float[Tensor, "B T 198"], valid: Bool[Tensor, "B T"]) -> Float[Tensor, "B T 198"]:
+    def forward(self, cond: Float[Tensor, "B T C"], valid: Bool[Tensor, "B T"]) -> Float[Tensor, "B T 198"]:
         B, T, _ = cond.shape
         i = torch.arange(T, device=cond.device)
         band = (i[None, :] <= i[:, None]) & (i[None, :] > i[:, None] - self.config.context)
-        h = self.embed(head_track_features(cond)) + self.positions[1 : T + 1]
+        h = self.embed(baseline_features(cond, self.config.cond_dims)) + self.positions[1 : T + 1]
         out = self.head(self.stack(h, valid, band))
         assert out.shape == (B, T, POSE_DIMS)
         return out
 
     def loss_terms(
-        self, x0: Float[Tensor, "B T 198"], valid: Bool[Tensor, "B T"], rng: StepRandom
+        self,
+        x0: Float[Tensor, "B T 198"],
+        valid: Bool[Tensor, "B T"],
+        rng: StepRandom,
+        cond: Float[Tensor, "B T C"] | None = None,
     ) -> Float[Tensor, "B T 198"]:
         del rng
-        return _loss(self(x0, valid), x0, self.config.loss)
+        pred = self(_cond_of(x0, cond, self.config.cond_dims), valid)
+        c = self.config
+        return add_velocity_terms(_loss(pred, x0, c.loss), pred, x0, c.velocity_weight, c.loss)
 
     @torch.no_grad()
     def predict(
         self,
-        cond: Float[Tensor, "B T 198"],
+        cond: Float[Tensor, "B T C"],
         valid: Bool[Tensor, "B T"],
         prefix: Float[Tensor, "B K 198"] | None = None,
         generator: torch.Generator | None = None,
@@ -133,10 +169,15 @@ class KinpolyHeadConfig:
     """MLP layers (Linear + ReLU), then the output Linear."""
     loss: Literal["l1", "l2"] = "l1"
     """Element-wise loss on every step of the rollout."""
+    cond_dims: int = POSE_DIMS
+    """Per-frame condition width: 198 (the release's layout) or 15 (head-relative)."""
+    velocity_weight: float = 0.0
+    """Weight of the loss on frame-to-frame differences (as the diffusion model's; 0 = none)."""
 
     @classmethod
     def preset(cls, name: Literal["paper", "tiny"]) -> KinpolyHeadConfig:
-        return cls() if name == "paper" else cls(hidden=256, n_layers=2)
+        # tiny: about as many parameters as the tiny diffusion denoiser (0.59 M vs 0.72 M)
+        return cls() if name == "paper" else cls(hidden=448, n_layers=3)
 
 
 class KinpolyHead(nn.Module):
@@ -146,7 +187,7 @@ class KinpolyHead(nn.Module):
         super().__init__()
         self.config = c = config
         layers: list[nn.Module] = []
-        width = POSE_DIMS + HEAD_FEATURES
+        width = POSE_DIMS + feature_dims(c.cond_dims)
         for _ in range(c.n_layers):
             layers += [nn.Linear(width, c.hidden), nn.ReLU()]
             width = c.hidden
@@ -157,10 +198,10 @@ class KinpolyHead(nn.Module):
         self.initial_pose = nn.Parameter(torch.zeros(POSE_DIMS))
 
     def rollout(
-        self, cond: Float[Tensor, "B T 198"], prefix: Float[Tensor, "B K 198"] | None = None
+        self, cond: Float[Tensor, "B T C"], prefix: Float[Tensor, "B K 198"] | None = None
     ) -> Float[Tensor, "B T 198"]:
         B, T, _ = cond.shape
-        feats = head_track_features(cond)
+        feats = baseline_features(cond, self.config.cond_dims)
         K = 0 if prefix is None else prefix.shape[1]
         poses = [] if prefix is None else list(prefix.unbind(1))
         prev = self.initial_pose.expand(B, POSE_DIMS) if prefix is None else prefix[:, -1]
@@ -172,15 +213,21 @@ class KinpolyHead(nn.Module):
         return out
 
     def loss_terms(
-        self, x0: Float[Tensor, "B T 198"], valid: Bool[Tensor, "B T"], rng: StepRandom
+        self,
+        x0: Float[Tensor, "B T 198"],
+        valid: Bool[Tensor, "B T"],
+        rng: StepRandom,
+        cond: Float[Tensor, "B T C"] | None = None,
     ) -> Float[Tensor, "B T 198"]:
         del rng, valid
-        return _loss(self.rollout(x0), x0, self.config.loss)
+        pred = self.rollout(_cond_of(x0, cond, self.config.cond_dims))
+        c = self.config
+        return add_velocity_terms(_loss(pred, x0, c.loss), pred, x0, c.velocity_weight, c.loss)
 
     @torch.no_grad()
     def predict(
         self,
-        cond: Float[Tensor, "B T 198"],
+        cond: Float[Tensor, "B T C"],
         valid: Bool[Tensor, "B T"],
         prefix: Float[Tensor, "B K 198"] | None = None,
         generator: torch.Generator | None = None,
@@ -195,5 +242,6 @@ __all__ = [
     "AvatarPoserHead",
     "KinpolyHead",
     "KinpolyHeadConfig",
+    "baseline_features",
     "head_track_features",
 ]

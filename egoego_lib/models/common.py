@@ -101,3 +101,23 @@ class Stage2Model(Protocol):
         """Motions whose head dims follow ``cond`` (other dims of ``cond`` are ignored). ``prefix`` holds
         the first K frames already decided (sliding-window stitching); the output keeps them."""
         ...
+
+
+def add_velocity_terms(
+    terms: Float[Tensor, "B T D"],
+    pred: Float[Tensor, "B T D"],
+    x0: Float[Tensor, "B T D"],
+    weight: float,
+    kind: str,
+) -> Float[Tensor, "B T D"]:
+    """Element-wise losses plus ``weight`` times the same loss on frame-to-frame differences (prediction's
+    against the data's), added at the later frame of each pair (the caller masks padding; a pair with a
+    padded frame only ever lands on a padded frame). Not in the release: it asks for the data's motion,
+    not only its poses, which is what keeps a planted foot still."""
+    if weight == 0:
+        return terms
+    d = (pred[:, 1:] - pred[:, :-1]).float() - (x0[:, 1:] - x0[:, :-1])
+    vel = d.abs() if kind == "l1" else d.square()
+    out = terms.clone()
+    out[:, 1:] = out[:, 1:] + weight * vel
+    return out

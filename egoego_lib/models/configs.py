@@ -10,6 +10,8 @@ from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_
 
 from torch import nn
 
+from egoego_lib.body.head_relative import COND_DIMS
+from egoego_lib.conventions import POSE_DIMS
 from egoego_lib.models.baselines import AvatarPoserConfig, AvatarPoserHead, KinpolyHead, KinpolyHeadConfig
 from egoego_lib.models.denoiser import DenoiserConfig
 from egoego_lib.models.diffusion import DiffusionModelConfig, HeadDiffusion
@@ -43,14 +45,32 @@ STAGE1_KINDS: tuple[str, ...] = ("gravitynet", "headnet")
 (PoseReg, Kinpoly-OF); the others are stage-2 models (body from head)."""
 
 
-def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConfig:
-    """The ``paper`` (official sizes) or ``tiny`` (minutes on 2 CPU cores) config of a model."""
+STAGE2_COND_DIMS = {"official": POSE_DIMS, "head_relative": COND_DIMS}
+"""Per-frame condition width of a stage-2 model in each representation."""
+
+
+def model_preset(
+    kind: ModelKind,
+    preset: Literal["paper", "tiny"],
+    representation: Literal["official", "head_relative"] = "official",
+    velocity_weight: float = 0.0,
+) -> ModelConfig:
+    """The ``paper`` (official sizes) or ``tiny`` (minutes on 2 CPU cores) config of a model; stage-2 models
+    are built for the given representation's condition, with the given weight of the frame-difference
+    loss (0: the release's loss)."""
+    c = STAGE2_COND_DIMS[representation]
+    v = velocity_weight
     if kind == "diffusion":
-        return DiffusionModelConfig(denoiser=DenoiserConfig.preset(preset))
+        d = DiffusionModelConfig()
+        return dataclasses.replace(
+            d,
+            denoiser=dataclasses.replace(DenoiserConfig.preset(preset), cond_dims=c),
+            diffusion=dataclasses.replace(d.diffusion, velocity_weight=v),
+        )
     if kind == "avatarposer":
-        return AvatarPoserConfig.preset(preset)
+        return dataclasses.replace(AvatarPoserConfig.preset(preset), cond_dims=c, velocity_weight=v)
     if kind == "kinpoly_head":
-        return KinpolyHeadConfig.preset(preset)
+        return dataclasses.replace(KinpolyHeadConfig.preset(preset), cond_dims=c, velocity_weight=v)
     if kind == "gravitynet":
         return GravityNetConfig.preset(preset)
     if kind == "headnet":
@@ -60,6 +80,22 @@ def model_preset(kind: ModelKind, preset: Literal["paper", "tiny"]) -> ModelConf
     if kind == "kinpoly_of":
         return KinpolyOFConfig.preset(preset)
     raise ValueError(f"unknown model kind {kind!r}; choose one of {sorted(MODEL_CONFIGS)}")
+
+
+def stage2_cond_dims(config: ModelConfig) -> int | None:
+    """The condition width a stage-2 model was built for (None for the other models)."""
+    if isinstance(config, DiffusionModelConfig):
+        return config.denoiser.cond_dims
+    if isinstance(config, AvatarPoserConfig | KinpolyHeadConfig):
+        return config.cond_dims
+    return None
+
+
+def stage2_velocity_weight(config: ModelConfig) -> float:
+    """The frame-difference loss weight of a stage-2 model config (0 for the others)."""
+    if isinstance(config, DiffusionModelConfig):
+        return config.diffusion.velocity_weight
+    return float(getattr(config, "velocity_weight", 0.0))
 
 
 def build_model(config: ModelConfig) -> nn.Module:

@@ -1,7 +1,8 @@
 """The head-conditioned denoiser of the official release (egoego/model/transformer_cond_diffusion_model.py,
 ``TransformerDiffusionModel``; ``reference/EGOEGO_OFFICIAL.md`` section 3).
 
-Input per frame: ``[x_t (198) | x_cond (198)]`` through a kernel-1 convolution (a Linear) to ``d_model``;
+Input per frame: ``[x_t (198) | x_cond (198)]`` (or, head-relative, ``[x_t | the 15-d head condition]``)
+through a kernel-1 convolution (a Linear) to ``d_model``;
 the diffusion step goes through sinusoid(64) -> Linear -> GELU -> Linear and is **prepended as an extra
 token**; fixed sinusoidal positions 1 .. T+1 (0 is the official padding index); a bidirectional
 self-attention stack; token 0 dropped; Linear ``d_model -> 198``. The network predicts x0.
@@ -46,6 +47,9 @@ class DenoiserConfig:
     """Hidden width of the step-embedding MLP (official 256)."""
     max_frames: int = WINDOW
     """Longest window the positional table covers (official max_timesteps 120, table of 122)."""
+    cond_dims: int = POSE_DIMS
+    """Width of the per-frame condition concatenated to x_t: 198 (official: the head dims, noise elsewhere)
+    or the head-relative representation's 15."""
 
     @classmethod
     def preset(cls, name: Preset) -> DenoiserConfig:
@@ -64,7 +68,7 @@ class HeadConditionedDenoiser(nn.Module):
     def __init__(self, config: DenoiserConfig) -> None:
         super().__init__()
         self.config = c = config
-        self.input = nn.Linear(2 * POSE_DIMS, c.d_model)
+        self.input = nn.Linear(POSE_DIMS + c.cond_dims, c.d_model)
         self.time_mlp = nn.Sequential(
             nn.Linear(c.time_embed_dim, c.time_hidden), nn.GELU(), nn.Linear(c.time_hidden, c.d_model)
         )
@@ -79,11 +83,11 @@ class HeadConditionedDenoiser(nn.Module):
         self,
         x_t: Float[Tensor, "B T 198"],
         t: Int[Tensor, " B"],
-        x_cond: Float[Tensor, "B T 198"],
+        x_cond: Float[Tensor, "B T C"],
         valid: Bool[Tensor, "B T"],
     ) -> Float[Tensor, "B T 198"]:
         B, T, D = x_t.shape
-        if D != POSE_DIMS or x_cond.shape != x_t.shape or valid.shape != (B, T):
+        if D != POSE_DIMS or x_cond.shape != (B, T, self.config.cond_dims) or valid.shape != (B, T):
             raise ValueError(f"denoiser inputs: x_t {x_t.shape}, x_cond {x_cond.shape}, valid {valid.shape}")
         if T > self.config.max_frames:
             raise ValueError(f"window of {T} frames exceeds max_frames={self.config.max_frames}")

@@ -9,7 +9,9 @@ Sampling: ancestral DDPM over all steps (the paper) or DDIM over ``k`` evenly sp
 2021; a deviation the paper does not use); the predicted x0 is clamped to [-1, 1] at every step. A
 ``prefix`` (the frames a previous window already decided) is written into the first frames after every
 step, as the release's sliding-window sampler does (``clean``), or noised to the current step
-(``noised``, RePaint-style).
+(``noised``, RePaint-style). The clamp applies to the release's min-max representation only (the
+head-relative one is z-scored and unbounded); its condition is a separate compact tensor
+(``DenoiserConfig.cond_dims``) instead of the head dims of the 198-d one.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from jaxtyping import Bool, Float, Int
 from torch import Tensor, nn
 
 from egoego_lib.conventions import POSE_DIMS
-from egoego_lib.models.common import StepRandom, head_mask
+from egoego_lib.models.common import StepRandom, add_velocity_terms, head_mask
 from egoego_lib.models.denoiser import DenoiserConfig, HeadConditionedDenoiser
 
 
@@ -41,6 +43,12 @@ class DiffusionConfig:
     """Element-wise loss between predicted and true x0 (official L1)."""
     cond_fill: Literal["noise", "zeros"] = "noise"
     """What the condition tensor holds off the head dims: fresh N(0, 1) noise (official) or zeros."""
+    velocity_weight: float = 0.0
+    """Weight of the same loss on frame-to-frame differences of the predicted x0 (0 = the release)."""
+    cond_drop: float = 0.0
+    """Share of training windows whose condition is replaced by zeros, so that the same network also
+    models the unconditional motion and can be sampled with classifier-free guidance (0 = the release;
+    head-relative condition only)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,12 @@ class SamplerConfig:
     """Clamp the predicted x0 to [-1, 1] at every step (official ``clip_denoised=True``)."""
     prefix: Literal["clean", "noised"] = "clean"
     """How known prefix frames are written back after each step (official: clean values)."""
+    temperature: float = 1.0
+    """Scale of the initial noise x_T (1 = a true sample; below 1 with deterministic DDIM moves the draw
+    towards the mode; a deviation the paper does not use)."""
+    guidance: float = 1.0
+    """Classifier-free guidance weight: x0 = x0(no condition) + w (x0(condition) - x0(no condition));
+    1 = plain conditional sampling (the release). Needs a model trained with ``cond_drop > 0``."""
 
     @property
     def num_evaluations(self) -> int | None:
@@ -76,6 +90,11 @@ class DiffusionModelConfig:
     """The forward process and the loss."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     """Default sampler when the caller does not choose one."""
+
+
+def _normal_quantile(p: float) -> float:
+    """x with P(N(0, 1) < x) = p (so ``randn > x`` keeps a share 1 - p)."""
+    return float(torch.distributions.Normal(0.0, 1.0).icdf(torch.tensor(p)))
 
 
 def beta_schedule(config: DiffusionConfig) -> Float[Tensor, " T"]:
@@ -146,8 +165,15 @@ class HeadDiffusion(nn.Module):
     ) -> Float[Tensor, "B T D"]:
         return self._at(self.sqrt_ac, t) * x0 + self._at(self.sqrt_one_minus_ac, t) * noise
 
-    def condition(self, cond: Float[Tensor, "B T 198"], noise: Float[Tensor, "B T 198"] | None) -> Tensor:
-        """Head dims from ``cond``; elsewhere noise (official) or zeros."""
+    @property
+    def official_condition(self) -> bool:
+        """The release's 198-d condition (head dims of the pose vector); else a separate compact one."""
+        return self.config.denoiser.cond_dims == POSE_DIMS
+
+    def condition(self, cond: Float[Tensor, "B T C"], noise: Float[Tensor, "B T 198"] | None) -> Tensor:
+        """Official: head dims from ``cond``, elsewhere noise (official) or zeros. Head-relative: ``cond``."""
+        if not self.official_condition:
+            return cond
         fill = (
             torch.zeros_like(cond) if noise is None or self.config.diffusion.cond_fill == "zeros" else noise
         )
@@ -155,16 +181,29 @@ class HeadDiffusion(nn.Module):
 
     # --- training ------------------------------------------------------------------------------------
     def loss_terms(
-        self, x0: Float[Tensor, "B T 198"], valid: Bool[Tensor, "B T"], rng: StepRandom
+        self,
+        x0: Float[Tensor, "B T 198"],
+        valid: Bool[Tensor, "B T"],
+        rng: StepRandom,
+        cond: Float[Tensor, "B T C"] | None = None,
     ) -> Float[Tensor, "B T 198"]:
         T = x0.shape[1]
         t = rng.randint(self.timesteps).to(x0.device)
         noise = rng.randn(T, POSE_DIMS).to(x0.device)
         cond_noise = rng.randn(T, POSE_DIMS).to(x0.device)
         x_t = self.q_sample(x0, t, noise)
-        pred = self.denoiser(x_t, t, self.condition(x0, cond_noise), valid)
+        if self.official_condition:
+            cond = x0
+        elif cond is None:
+            raise ValueError("a head-relative diffusion model trains on a separate condition (cond=None)")
+        elif self.config.diffusion.cond_drop > 0:
+            keep = (rng.randn(1)[:, 0] > _normal_quantile(self.config.diffusion.cond_drop)).to(x0.device)
+            cond = cond * keep[:, None, None].to(cond.dtype)
+        pred = self.denoiser(x_t, t, self.condition(cond, cond_noise), valid)
         diff = pred.float() - x0
-        return diff.abs() if self.config.diffusion.loss == "l1" else diff.square()
+        d = self.config.diffusion
+        terms = diff.abs() if d.loss == "l1" else diff.square()
+        return add_velocity_terms(terms, pred, x0, d.velocity_weight, d.loss)
 
     # --- sampling ------------------------------------------------------------------------------------
     @torch.no_grad()
@@ -177,10 +216,12 @@ class HeadDiffusion(nn.Module):
         sampler: SamplerConfig | None = None,
     ) -> Float[Tensor, "B T 198"]:
         s = sampler or self.config.sampler
-        B, T, D = cond.shape
-        assert D == POSE_DIMS and valid.shape == (B, T)
+        B, T, C = cond.shape
+        D = POSE_DIMS
+        assert C == self.config.denoiser.cond_dims and valid.shape == (B, T)
         K = 0 if prefix is None else prefix.shape[1]
         assert prefix is None or prefix.shape == (B, K, D)
+        clip = s.clip_x0 and self.official_condition  # z-scored head-relative data is not bounded
 
         def randn() -> Tensor:
             return torch.randn((B, T, D), generator=generator).to(cond.device)
@@ -196,12 +237,21 @@ class HeadDiffusion(nn.Module):
                 x[:, :K] = self.q_sample(prefix, tt, randn()[:, :K])
             return x
 
+        guided = s.guidance != 1.0
+        if guided and (self.official_condition or self.config.diffusion.cond_drop <= 0):
+            raise ValueError(
+                "classifier-free guidance needs a head-relative model trained with cond_drop > 0"
+            )
+
         def x0_hat(x: Tensor, t: int) -> Tensor:
             tt = torch.full((B,), t, dtype=torch.long, device=cond.device)
             out = self.denoiser(x, tt, self.condition(cond, randn()), valid).float()
-            return out.clamp(-1.0, 1.0) if s.clip_x0 else out
+            if guided:
+                free = self.denoiser(x, tt, torch.zeros_like(cond), valid).float()
+                out = free + s.guidance * (out - free)
+            return out.clamp(-1.0, 1.0) if clip else out
 
-        x = write_prefix(randn(), self.timesteps - 1)
+        x = write_prefix(randn() * s.temperature, self.timesteps - 1)
         if s.method == "ddpm":
             for t in range(self.timesteps - 1, -1, -1):
                 x0 = x0_hat(x, t)

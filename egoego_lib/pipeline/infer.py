@@ -14,13 +14,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+import tyro
 from jaxtyping import Float, UInt8
 
 from egoego_lib.atomic import atomic_write
 from egoego_lib.conventions import FPS, NUM_JOINTS
 from egoego_lib.geometry.transforms import Sim3
+from egoego_lib.pipeline.registry import DEFAULT, TINY, resolve_run
 from egoego_lib.pipeline.stage1 import HeadEstimate, Stage1Models
 from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options, Stage2Predictor
 from egoego_lib.train.checkpoint import CheckpointError, load_run
@@ -44,31 +47,25 @@ class InferModels:
 def default_run(kind: str, progress: bool = True) -> tuple[Path, bool]:
     """The tiny-profile run of ``kind`` from the run cache (``outputs/runs``), trained on first use;
     also whether it had to be trained now."""
-    from egoego_lib.train.command import cached_run, cached_run_dir
-    from egoego_lib.train.config import default_config
-
-    cfg = default_config(kind, "tiny")  # pyright: ignore[reportArgumentType]
-    _, complete = cached_run_dir(cfg)
-    return cached_run(cfg, progress=progress), not complete
+    return resolve_run(TINY, kind, progress)
 
 
 def load_models(
     gravitynet: str | Path | None = None,
     headnet: str | Path | None = None,
-    diffusion: str | Path | None = None,
+    diffusion: str | Path | None = DEFAULT,
     options: Stage2Options | None = None,
     progress: bool = True,
 ) -> InferModels:
-    """The given run folders, or the tiny-profile runs (trained on first use, then cached)."""
+    """The given runs (:func:`~egoego_lib.pipeline.registry.resolve_run`: a folder, ``default`` or
+    ``tiny``): by default the shipped diffusion weights and the tiny-profile stage-1 runs (trained on
+    first use, then cached)."""
     runs: dict[str, Path] = {}
     trained: list[str] = []
     for kind, given in (("gravitynet", gravitynet), ("headnet", headnet), ("diffusion", diffusion)):
-        if given is not None:
-            runs[kind] = Path(given)
-        else:
-            runs[kind], fresh = default_run(kind, progress)
-            if fresh:
-                trained.append(kind)
+        runs[kind], fresh = resolve_run(given, kind, progress)
+        if fresh:
+            trained.append(kind)
     stage1 = Stage1Models.load(runs["gravitynet"], runs["headnet"])
     run = load_run(runs["diffusion"])
     if run.config.kind != "diffusion":
@@ -196,6 +193,7 @@ def load_body_samples(path: str | Path) -> SavedBody:
 __all__ = [
     "InferModels",
     "SavedBody",
+    "body_command",
     "camera_track",
     "default_run",
     "load_body_samples",
@@ -204,3 +202,51 @@ __all__ = [
     "scene_points",
     "slam_to_world",
 ]
+
+
+# --- egoego body: a head track -> body samples --------------------------------------------------------
+def body_command(
+    track: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="HEAD_TRACK")],
+    out: Path,
+    run: str = DEFAULT,
+    samples: int = 1,
+    seed: int = 0,
+    steps: int = 50,
+    sampler: Literal["ddim", "ddpm"] = "ddim",
+    progress: bool = True,
+) -> int:
+    """Full-body motion from a head trajectory (EgoEgo's stage 2 alone), e.g. a head track from `egoego head`,
+    `egoego infer` or your own headset's tracking.
+
+    Writes OUT (a .npz): every sample (joints (N, T, 22, 3), rotations (N, T, 22, 3, 3), fps, method, seed,
+    run), as `egoego infer` writes body.npz; nothing if the head track is refused.
+
+    Args:
+        track: A Trajectory npz (t, p, q_wxyz, frame "world", scale_known), z-up, metres, 30 fps.
+        out: Output .npz.
+        run: Stage-2 run: "default" (the shipped weights), "tiny" (the tiny-profile run, trained on first
+            use) or a run folder from `egoego train`.
+        samples: Body samples to draw.
+        seed: Sampler seed.
+        steps: DDIM steps per 120-frame window (ddim).
+        sampler: ddim or ddpm (all 1000 steps, the paper's).
+        progress: Show progress while a missing tiny run trains.
+    """
+    import sys
+
+    from egoego_lib.models import SamplerConfig
+    from egoego_lib.pipeline.stage2 import load_head_track
+
+    try:
+        p, R = load_head_track(track)
+        run_dir, _ = resolve_run(run, "diffusion", progress)
+        predictor = Stage2Predictor(
+            load_run(run_dir), Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps))
+        )
+        body = predictor.predict(p, R, samples, seed)
+    except (ValueError, OSError, CheckpointError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    save_body_samples(out, body, seed, run_dir)
+    print(f"{out}: {samples} sample(s) of {len(p)} frames ({run_dir})")
+    return 0

@@ -1,7 +1,13 @@
 """Stage 2: full-body motion from a head trajectory (the head-only entry point).
 
+Two representations (a run's ``data.representation``; :class:`WindowCodec`): ``head_relative`` (every
+profile's default: the body relative to the head at each frame, so the given head is reproduced exactly,
+nothing is clamped and nothing drifts with length; :mod:`egoego_lib.body.head_relative`) and ``official``
+(the release's, described next).
+
 Input: head positions ``p_head_world`` (T, 3) and rotations ``R_world_head`` (T, 3, 3) in the z-up world,
-metres, 30 fps, floor at z = 0 (see :mod:`egoego_lib.conventions`), any T >= 1. Output: N sampled body
+metres, 30 fps, floor at z = 0 (see :mod:`egoego_lib.conventions`), any T >= 2 (NaN, jumps over 2 m
+between frames and non-rotation matrices are refused, naming the frame). Output: N sampled body
 motions as joints (N, T, 22, 3) and global rotations (N, T, 22, 3, 3) in the same world, ready to become
 :class:`~egoego_lib.motion.MotionClip` s (local rotations by global-to-local IK).
 
@@ -16,18 +22,29 @@ to the new window's, which removes the jump the release leaves at every seam (st
 shorter than 120 frames (a short input or the last window) is zero-padded and its padding masked. Decoding: de-normalize, 6D -> rotation matrix,
 undo the canonical frame; joints by FK of the predicted rotations from the predicted root position
 (``joints="fk"``, as the release evaluates) or the predicted joint positions (``joints="predicted"``).
+The head-relative representation windows the same way (its windows carry no absolute position, so the
+prefix is the previous result re-expressed relative to this window's head) and decodes onto the given
+head.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
 from jaxtyping import Float
 
+from egoego_lib.body.head_relative import (
+    COND_DIMS,
+    HeadWindowFrame,
+    ZScoreNormalizer,
+    decode_body,
+    encode_body,
+)
+from egoego_lib.body.head_relative import head_condition as head_relative_condition
 from egoego_lib.body.kinematics import joints_from_global
 from egoego_lib.body.representation import (
     CanonicalFrame,
@@ -40,6 +57,7 @@ from egoego_lib.conventions import FPS, HEAD, HEAD_POS_SLICE, HEAD_ROT6D_SLICE, 
 from egoego_lib.geometry.rotations import matrix_to_rot6d, orthonormalize, quat_to_matrix
 from egoego_lib.models import HeadDiffusion, SamplerConfig
 from egoego_lib.motion.clip import MotionClip
+from egoego_lib.motion.foot_lock import foot_lock
 from egoego_lib.train.checkpoint import LoadedRun, load_run
 
 Array = np.ndarray
@@ -60,8 +78,13 @@ class Stage2Options:
     window's (positions linearly, rotations linearly then re-orthonormalized). The release uses 0: the new
     window's own frames start right after the prefix, which leaves a jump at every seam (about 5x the
     joint acceleration elsewhere; bench_stage2_speed); 10 removes it. Set 0 for the official stitching."""
-    joints: Literal["fk", "predicted"] = "fk"
-    """Joint positions by FK of the predicted rotations from the predicted root (official), or as predicted."""
+    joints: Literal["auto", "fk", "predicted"] = "auto"
+    """Joint positions by FK of the predicted rotations (``official``: from the predicted root, as the
+    release evaluates; ``head_relative``: hung from the given head), or as predicted. ``auto``: FK for
+    ``official``, predicted for ``head_relative``."""
+    foot_lock: Literal["auto", "on", "off"] = "auto"
+    """Keep resting feet still by two-bone IK of the legs (:mod:`egoego_lib.motion.foot_lock`; not in
+    the release). ``auto``: on for the head-relative representations, off for ``official``."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Where the model runs (``auto``: the GPU if there is one). Random draws are made on the CPU, so a
     seed gives the same samples on either device (up to floating point)."""
@@ -129,6 +152,75 @@ def head_condition(
     return normalizer.normalize(x)
 
 
+class WindowCodec(Protocol):
+    """How a representation turns a window of head track into model input and model output into a body."""
+
+    cond_dims: int
+
+    def frame(self, p0: Array, R0: Array) -> object: ...
+
+    def cond(self, p: Array, R: Array, frame) -> Array: ...
+
+    def encode(self, joints: Array, rotations: Array, p: Array, frame) -> Array: ...
+
+    def decode(self, x: Array, p: Array, R: Array, frame) -> tuple[Array, Array]: ...
+
+
+class OfficialCodec:
+    """The release's windows: first-head-pose canonical frame, min-max positions, 9 head condition dims."""
+
+    cond_dims = POSE_DIMS
+
+    def __init__(self, normalizer: MinMaxNormalizer) -> None:
+        self.normalizer = normalizer
+
+    def frame(self, p0: Array, R0: Array) -> CanonicalFrame:
+        return canonical_frame(p0, R0)
+
+    def cond(self, p: Array, R: Array, frame: CanonicalFrame) -> Array:
+        return head_condition(p, R, frame, self.normalizer)
+
+    def encode(self, joints: Array, rotations: Array, p: Array, frame: CanonicalFrame) -> Array:
+        cj, cr = frame.apply(joints, rotations)
+        return self.normalizer.normalize(to_pose_vector(cj, cr))
+
+    def decode(self, x: Array, p: Array, R: Array, frame: CanonicalFrame) -> tuple[Array, Array]:
+        wj, wr = from_pose_vector(self.normalizer.denormalize(x))
+        return frame.invert(wj, wr)
+
+
+class HeadRelativeCodec:
+    """:mod:`egoego_lib.body.head_relative`: the body relative to the head, z-scored; the head is exact."""
+
+    cond_dims = COND_DIMS
+
+    def __init__(self, normalizer: ZScoreNormalizer) -> None:
+        self.normalizer = normalizer
+
+    def frame(self, p0: Array, R0: Array) -> HeadWindowFrame:
+        return HeadWindowFrame.of(p0, R0)
+
+    def cond(self, p: Array, R: Array, frame: HeadWindowFrame) -> Array:
+        return self.normalizer.normalize_cond(head_relative_condition(p, R, frame))
+
+    def encode(self, joints: Array, rotations: Array, p: Array, frame: HeadWindowFrame) -> Array:
+        x = np.stack([encode_body(j, r, p, frame) for j, r in zip(joints, rotations, strict=True)])
+        return self.normalizer.normalize(x)
+
+    def decode(self, x: Array, p: Array, R: Array, frame: HeadWindowFrame) -> tuple[Array, Array]:
+        return decode_body(self.normalizer.denormalize(x), p, R, frame)
+
+
+def window_codec(run: LoadedRun) -> OfficialCodec | HeadRelativeCodec:
+    """The codec of a stage-2 run's representation."""
+    n = run.normalizer
+    if isinstance(n, ZScoreNormalizer):
+        return HeadRelativeCodec(n)
+    if isinstance(n, MinMaxNormalizer):
+        return OfficialCodec(n)
+    raise ValueError(f"{run.path}: not a stage-2 run (no normalizer in its checkpoint)")
+
+
 class Stage2Predictor:
     """A trained stage-2 model (diffusion or baseline) turned into a head -> body function."""
 
@@ -138,6 +230,7 @@ class Stage2Predictor:
         cuda = o.device == "cuda" or (o.device == "auto" and torch.cuda.is_available())
         self.device = torch.device("cuda" if cuda else "cpu")
         run.model.to(self.device)
+        self.codec = window_codec(run)
 
     @classmethod
     def from_run(cls, run_dir: str | Path, options: Stage2Options | None = None, use_ema: bool = True):
@@ -148,12 +241,25 @@ class Stage2Predictor:
         return self.run.config.kind
 
     @property
+    def representation(self) -> str:
+        return str(getattr(self.run.config.data, "representation", "official"))
+
+    @property
     def stochastic(self) -> bool:
         return bool(getattr(self.run.model, "stochastic", False))
 
     @property
-    def normalizer(self) -> MinMaxNormalizer:
+    def normalizer(self):
         return self.run.normalizer
+
+    @property
+    def joints_mode(self) -> Literal["fk", "predicted"]:
+        """How joint positions are decoded (``Stage2Options.joints``; ``auto``: FK for ``official`` as the
+        release, the predicted positions for ``head_relative``)."""
+        j = self.options.joints
+        if j == "auto":
+            return "fk" if self.representation == "official" else "predicted"
+        return j
 
     def _model_predict(self, cond: torch.Tensor, valid: torch.Tensor, prefix, generator) -> torch.Tensor:
         model = self.run.model
@@ -167,46 +273,48 @@ class Stage2Predictor:
         head_rotations: Float[Array, "T 3 3"],
         num_samples: int = 1,
         seed: int = 0,
+        first_pose: tuple[Array, Array] | None = None,
     ) -> BodySamples:
-        """``num_samples`` body motions following the head (a deterministic model repeats its one answer)."""
+        """``num_samples`` body motions following the head (a deterministic model repeats its one answer).
+
+        ``first_pose``: a known first body pose ``(joints (22, 3), rotations (22, 3, 3))`` written into the
+        first window as its one-frame prefix (Kinpoly's evaluation starts from the ground-truth pose)."""
         p = np.asarray(head_positions, dtype=np.float64)
-        R = orthonormalize(np.asarray(head_rotations, dtype=np.float64))
-        T = len(p)
-        if p.shape != (T, 3) or R.shape != (T, 3, 3) or T < 1:
-            raise ValueError(
-                f"head track must be (T, 3) positions and (T, 3, 3) rotations, T >= 1; got {p.shape}, {R.shape}"
-            )
-        if not (np.isfinite(p).all() and np.isfinite(R).all()):
-            raise ValueError("head track contains NaN or Inf")
+        R = np.asarray(head_rotations, dtype=np.float64)
+        validate_head_track(p, R)
+        validate_rotations(R)
+        R = orthonormalize(R)
         if num_samples < 1:
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        T = len(p)
         o = self.options
+        codec = self.codec
         n_draw = num_samples if self.stochastic else 1
         gen = torch.Generator().manual_seed(seed)
         joints = np.zeros((n_draw, T, NUM_JOINTS, 3))
         rots = np.zeros((n_draw, T, NUM_JOINTS, 3, 3))
+        if first_pose is not None:
+            joints[:, 0], rots[:, 0] = first_pose
         covered = 0  # frames [0, covered) are decided
         for k, s in enumerate(window_starts(T, o.window, o.overlap + o.blend)):
             e = min(s + o.window, T)
-            frame = canonical_frame(p[s], R[s])
-            cond = np.zeros((o.window, POSE_DIMS))
-            cond[: e - s] = head_condition(p[s:e], R[s:e], frame, self.normalizer)
+            frame = codec.frame(p[s], R[s])
+            cond = np.zeros((o.window, codec.cond_dims))
+            cond[: e - s] = codec.cond(p[s:e], R[s:e], frame)
             valid = np.zeros(o.window, dtype=bool)
             valid[: e - s] = True
             prefix = None
-            K = 0 if k == 0 else min(o.overlap, e - s)
+            K = (1 if first_pose is not None else 0) if k == 0 else min(o.overlap, e - s)
             if K:
-                cj, cr = frame.apply(joints[:, s : s + K], rots[:, s : s + K])
-                prefix = torch.from_numpy(self.normalizer.normalize(to_pose_vector(cj, cr))).float()
+                enc = codec.encode(joints[:, s : s + K], rots[:, s : s + K], p[s : s + K], frame)
+                prefix = torch.from_numpy(np.asarray(enc)).float()
             x = self._model_predict(
                 torch.from_numpy(cond).float().expand(n_draw, -1, -1).contiguous().to(self.device),
                 torch.from_numpy(valid).expand(n_draw, -1).contiguous().to(self.device),
                 None if prefix is None else prefix.to(self.device),
                 gen,
             )
-            x = self.normalizer.denormalize(x[:, : e - s].double().cpu().numpy())
-            wj, wr = from_pose_vector(x)
-            wj, wr = frame.invert(wj, wr)
+            wj, wr = codec.decode(x[:, : e - s].double().cpu().numpy(), p[s:e], R[s:e], frame)
             B = max(0, min(o.blend, covered - s - K))
             if B:  # cross-fade the shared frames from the previous window's result to this window's
                 w = (np.arange(1, B + 1) / (B + 1))[None, :, None, None]
@@ -215,14 +323,64 @@ class Stage2Predictor:
                 wr[:, K : K + B] = orthonormalize(
                     (1 - w[..., None]) * old_r + w[..., None] * wr[:, K : K + B]
                 )
-            if o.joints == "fk":
-                wj = joints_from_global(wr, wj[..., 0, :])
+            if self.joints_mode == "fk":
+                if self.representation == "official":
+                    wj = joints_from_global(wr, wj[..., 0, :])
+                else:  # FK hung from the given head: bones canonical, the head exact
+                    rel = joints_from_global(wr, np.zeros_like(wj[..., 0, :]))
+                    wj = rel + (p[s:e] - rel[..., HEAD, :])[..., None, :]
             joints[:, s + K : e], rots[:, s + K : e] = wj[:, K:], wr[:, K:]
             covered = e
+        if self.foot_locked:
+            for i in range(n_draw):
+                joints[i], rots[i], _ = foot_lock(joints[i], rots[i], fk=self.joints_mode == "fk")
         if n_draw < num_samples:
             joints = np.repeat(joints, num_samples, axis=0)
             rots = np.repeat(rots, num_samples, axis=0)
         return BodySamples(joints=joints, rotations=rots, method=self.method)
+
+    @property
+    def foot_locked(self) -> bool:
+        f = self.options.foot_lock
+        return f == "on" or (f == "auto" and self.representation != "official")
+
+
+MAX_HEAD_JUMP_M = 2.0
+"""A head moving farther than this between two frames (60 m/s at 30 fps) is not a head track."""
+
+
+def validate_head_track(p: Array, R: Array) -> None:
+    """Shapes, at least 2 frames, finite values, rotation matrices and no jumps of more than
+    :data:`MAX_HEAD_JUMP_M`; the error names the first bad frame."""
+    T = len(p)
+    if p.ndim != 2 or p.shape[1:] != (3,) or R.shape != (T, 3, 3):
+        raise ValueError(
+            f"head track must be (T, 3) positions and (T, 3, 3) rotations; got {p.shape}, {R.shape}"
+        )
+    if T < 2:
+        raise ValueError(f"head track has {T} frame(s); stage 2 needs at least 2")
+    bad = ~(np.isfinite(p).all(-1) & np.isfinite(R).all((-1, -2)))
+    if bad.any():
+        raise ValueError(f"head track contains NaN or Inf at frame {int(np.argmax(bad))}")
+    jump = np.linalg.norm(np.diff(p, axis=0), axis=-1)
+    if (jump > MAX_HEAD_JUMP_M).any():
+        i = int(np.argmax(jump > MAX_HEAD_JUMP_M))
+        raise ValueError(
+            f"head track jumps {jump[i]:.2f} m between frames {i} and {i + 1} (more than {MAX_HEAD_JUMP_M} m): "
+            "not one continuous head trajectory at 30 fps"
+        )
+
+
+def validate_rotations(R: Array, where: str = "head track") -> None:
+    """Rotation matrices (orthonormal within 1e-3, determinant +1); the error names the first bad frame."""
+    err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max((-1, -2))
+    det = np.linalg.det(R)
+    bad = (err > 1e-3) | (det < 0)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(
+            f"{where}: frame {i} is not a rotation matrix (|RᵀR - I| = {err[i]:.3g}, det = {det[i]:.3g})"
+        )
 
 
 def body_from_head(

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from egoego_lib.body.head_relative import ZScoreNormalizer
 from egoego_lib.body.representation import MinMaxNormalizer
 from egoego_lib.models import build_model
 from egoego_lib.paths import resolve
@@ -70,11 +71,17 @@ def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
 
 
-def normalizer_to_dict(n: MinMaxNormalizer) -> dict[str, list[float]]:
+def normalizer_to_dict(n: MinMaxNormalizer | ZScoreNormalizer) -> dict[str, Any]:
+    if isinstance(n, ZScoreNormalizer):
+        return n.to_dict()
     return {"pos_min": n.pos_min.tolist(), "pos_max": n.pos_max.tolist()}
 
 
-def normalizer_from_dict(d: dict[str, list[float]]) -> MinMaxNormalizer:
+def normalizer_from_dict(d: dict[str, Any]) -> MinMaxNormalizer | ZScoreNormalizer:
+    """The official min-max normalizer (no ``kind``: every run before the head-relative representation)
+    or the head-relative z-score one."""
+    if d.get("kind") == ZScoreNormalizer.kind:
+        return ZScoreNormalizer.from_dict(d)
     return MinMaxNormalizer(
         np.asarray(d["pos_min"], dtype=np.float64), np.asarray(d["pos_max"], dtype=np.float64)
     )
@@ -131,8 +138,9 @@ class LoadedRun:
     model: nn.Module
     """In eval mode (EMA weights unless asked otherwise)."""
     config: TrainConfig
-    normalizer: MinMaxNormalizer | None
-    """Stage-2 runs: the min-max normalizer of the training windows (None for stage-1 models)."""
+    normalizer: MinMaxNormalizer | ZScoreNormalizer | None
+    """Stage-2 runs: the normalizer of the training windows (min-max for ``official``, z-score for
+    ``head_relative``; None for stage-1 models)."""
     step: int
     path: Path
     provenance: dict[str, Any]

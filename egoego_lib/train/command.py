@@ -9,7 +9,8 @@ from typing import Annotated, Literal
 
 import tyro
 
-from egoego_lib.models import ModelKind
+from egoego_lib.models import ModelKind, model_preset
+from egoego_lib.models.configs import stage2_velocity_weight
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.train.checkpoint import LAST, read_checkpoint
 from egoego_lib.train.config import (
@@ -40,6 +41,7 @@ def resolve_config(
     checkpoint_every: int | None = None,
     stride: int | None = None,
     seed: int | None = None,
+    representation: Literal["official", "head_relative"] | None = None,
 ) -> TrainConfig:
     """The profile's config with the given overrides (``None`` = keep the profile's value).
 
@@ -48,6 +50,8 @@ def resolve_config(
     ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet)."""
     cfg = default_config(model, profile)
     d = cfg.data
+    if representation is not None and not isinstance(d, DataConfig):
+        raise ValueError(f"--representation applies to stage-2 models, not {model}")
     if isinstance(d, HeadDataConfig):
         if data:
             d = replace(d, datasets=(), folders=tuple(str(p) for p in data))
@@ -69,9 +73,17 @@ def resolve_config(
             d = replace(d, exclude=tuple(holdout))
         if stride is not None:
             d = replace(d, windows=replace(d.windows, stride=stride))
+        if representation is not None and representation != d.representation:
+            d = replace(d, representation=representation)
+            v = stage2_velocity_weight(cfg.model) if representation != "official" else 0.0
+            cfg = replace(cfg, data=d, model=model_preset(model, _preset(profile), representation, v))
     return with_overrides(
         cfg, data=d, steps=steps, batch_size=batch_size, lr=lr, checkpoint_every=checkpoint_every, seed=seed
     )
+
+
+def _preset(profile: Profile) -> Literal["paper", "tiny"]:
+    return "paper" if profile == "full" else "tiny"
 
 
 def train_command(
@@ -90,6 +102,7 @@ def train_command(
     checkpoint_every: int | None = None,
     stride: int | None = None,
     seed: int | None = None,
+    representation: Literal["official", "head_relative"] | None = None,
     progress: bool = True,
 ) -> int:
     """Train a model with the one training loop: a stage-2 model (EgoEgo diffusion or a baseline, head to
@@ -114,9 +127,13 @@ def train_command(
         checkpoint_every: Steps between checkpoints.
         stride: Frames (headnet: frame pairs) between training-window starts (stage-2 official 60).
         seed: Seed of initial weights, data order and diffusion noise.
+        representation: Stage-2 models: head_relative (every profile's default) or official (the release's
+            windows, min-max, no frame-difference loss).
         progress: Show a progress bar.
     """
-    cfg = resolve_config(model, profile, data, holdout, steps, batch_size, lr, checkpoint_every, stride, seed)
+    cfg = resolve_config(
+        model, profile, data, holdout, steps, batch_size, lr, checkpoint_every, stride, seed, representation
+    )
     result = train(cfg, out, progress=progress)
     d = init_distributed()
     if d.is_main:

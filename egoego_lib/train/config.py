@@ -14,7 +14,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from egoego_lib.models import ModelConfig, ModelKind, from_dict, model_preset, to_dict
-from egoego_lib.motion.windows import WindowConfig
+from egoego_lib.models.configs import STAGE2_COND_DIMS, stage2_cond_dims
+from egoego_lib.motion.windows import Representation, WindowConfig
 from egoego_lib.slam.simulated import SimulatedSlamConfig
 from egoego_lib.synth.cache import AresSpec, plan_windows
 from egoego_lib.synth.config import SynthConfig
@@ -35,6 +36,19 @@ class DataConfig:
     """Window length, stride and the shortest tail kept (official 120 / 60 / 30)."""
     mirror: bool = False
     """Also train on every clip mirrored left/right (an augmentation the release does not use)."""
+    representation: Representation = "official"
+    """How windows are written: ``official`` (the release: first-head-pose canonical frame, min-max to
+    [-1, 1], the head as 9 of the 198 dims) or ``head_relative`` (this workbook's default in every
+    profile: the body relative to the head at each frame, a separate 15-d head condition, z-scored;
+    :mod:`egoego_lib.body.head_relative`). The field's default is ``official`` so that configs written
+    before it existed keep their meaning."""
+    speeds: tuple[float, ...] = ()
+    """Also train on every clip (and mirrored copy) played at these speeds (time resampling, e.g. 0.8 and
+    1.25; not in the release)."""
+    yaw_augment: bool = False
+    """Turn every clip copy by a seeded random yaw before windowing. Both representations remove the yaw
+    (each window is written in its first head pose's heading), so this only checks that invariance on
+    real data; it costs nothing and is on in the profiles."""
 
 
 ClipWindow = tuple[str, int, int]
@@ -149,6 +163,15 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError(f"steps, batch_size, checkpoint_every and log_every must be >= 1: {self}")
+        if isinstance(self.data, DataConfig):
+            want = STAGE2_COND_DIMS[self.data.representation]
+            got = stage2_cond_dims(self.model)
+            if got is not None and got != want:
+                raise ValueError(
+                    f"the {self.model.kind} model is built for a {got}-d condition but the data is "
+                    f"{self.data.representation!r} ({want}-d): build it with model_preset(..., "
+                    f"representation={self.data.representation!r})"
+                )
 
     @property
     def kind(self) -> ModelKind:
@@ -173,6 +196,19 @@ class TrainConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+STAGE2_AUGMENT: dict[str, Any] = {
+    "representation": "head_relative",
+    "mirror": True,
+    "speeds": (0.8, 1.25),
+    "yaw_augment": True,
+}
+"""The stage-2 data of every profile and every stage-2 model alike: the head-relative representation,
+left/right mirroring, speeds 0.8x and 1.25x (so 6 copies of each clip), random yaw."""
+STAGE2_VELOCITY_WEIGHT = 1.0
+"""Every stage-2 model's weight of the loss on frame-to-frame differences in the profiles (not in the
+release, which has 0)."""
+
+
 def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """The profile's config of a model. ``tiny`` trains on ``data_tiny``'s train split in about a minute
     per model on 2 CPU cores; ``full`` uses the paper sizes and the official optimisation (data to be given).
@@ -183,8 +219,8 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
         return _stage1_config(kind, profile)
     if profile == "full":
         return TrainConfig(
-            model=model_preset(kind, "paper"),
-            data=DataConfig(sources=()),
+            model=model_preset(kind, "paper", STAGE2_AUGMENT["representation"], STAGE2_VELOCITY_WEIGHT),
+            data=DataConfig(sources=(), **STAGE2_AUGMENT),
             steps=800_000,
             batch_size=64,
             lr=2e-4,
@@ -198,8 +234,8 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     steps = {"diffusion": 1000, "avatarposer": 400, "kinpoly_head": 400}[kind]
     lr = {"diffusion": 2e-3, "avatarposer": 2e-3, "kinpoly_head": 1e-3}[kind]
     return TrainConfig(
-        model=model_preset(kind, "tiny"),
-        data=DataConfig(sources=("data_tiny:train",), windows=WindowConfig(stride=30), mirror=True),
+        model=model_preset(kind, "tiny", STAGE2_AUGMENT["representation"], STAGE2_VELOCITY_WEIGHT),
+        data=DataConfig(sources=("data_tiny:train",), windows=WindowConfig(stride=30), **STAGE2_AUGMENT),
         steps=steps,
         batch_size=8,
         lr=lr,

@@ -11,10 +11,11 @@ import torch
 from jaxtyping import Bool, Float, Int
 from torch import Tensor
 
+from egoego_lib.body.head_relative import ZScoreNormalizer
 from egoego_lib.body.representation import MinMaxNormalizer
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.registry import clip_paths
-from egoego_lib.motion.windows import WindowSet, make_windows, mirrored
+from egoego_lib.motion.windows import WindowSet, make_windows, mirrored, resampled, yawed
 from egoego_lib.paths import resolve
 from egoego_lib.train.config import DataConfig
 
@@ -55,26 +56,52 @@ def data_fingerprint(config: DataConfig) -> list[list]:
 @dataclass(frozen=True, eq=False)
 class TrainingData:
     windows: WindowSet
-    normalizer: MinMaxNormalizer
+    normalizer: MinMaxNormalizer | ZScoreNormalizer
     x: Float[Tensor, "N W 198"]
     """Normalized windows (zeros kept on padding)."""
     valid: Bool[Tensor, "N W"]
+    cond: Float[Tensor, "N W 15"] | None = None
+    """``head_relative``: the normalized head condition (zeros on padding); None for ``official``."""
 
     def __len__(self) -> int:
         return len(self.x)
 
 
-def load_training_data(config: DataConfig, normalizer: MinMaxNormalizer | None = None) -> TrainingData:
-    """Windows of every training clip; the normalizer is fitted on their real frames unless given
-    (a resumed run reuses the one in its checkpoint)."""
-    clips = [MotionClip.load(p) for p in source_paths(config)]
+def augmented_clips(clips: list[MotionClip], config: DataConfig, seed: int = 0) -> list[MotionClip]:
+    """The clips plus their mirrored copies (``mirror``), each of those at every extra speed (``speeds``),
+    each copy turned by a seeded random yaw (``yaw_augment``)."""
+    out = list(clips)
     if config.mirror:
-        clips += [mirrored(c) for c in clips]
-    windows = make_windows(clips, config.windows)
-    norm = normalizer or MinMaxNormalizer.fit(windows.valid_frames().astype(np.float64))
+        out += [mirrored(c) for c in clips]
+    out += [resampled(c, s) for s in config.speeds for c in list(out)]
+    if config.yaw_augment:
+        rng = np.random.default_rng(seed + 7919)
+        out = [yawed(c, float(rng.uniform(-np.pi, np.pi))) for c in out]
+    return out
+
+
+def load_training_data(
+    config: DataConfig, normalizer: MinMaxNormalizer | ZScoreNormalizer | None = None, seed: int = 0
+) -> TrainingData:
+    """Windows of every training clip and its augmented copies; the normalizer is fitted on their real
+    frames unless given (a resumed run reuses the one in its checkpoint)."""
+    clips = augmented_clips([MotionClip.load(p) for p in source_paths(config)], config, seed)
+    windows = make_windows(clips, config.windows, config.representation)
+    if windows.cond is None:
+        norm = normalizer or MinMaxNormalizer.fit(windows.valid_frames().astype(np.float64))
+        cond = None
+    else:
+        norm = normalizer or ZScoreNormalizer.fit(windows.x[windows.valid], windows.cond[windows.valid])
+        if not isinstance(norm, ZScoreNormalizer):
+            raise ValueError(
+                "a head_relative run needs a z-score normalizer (its checkpoint has a min-max one)"
+            )
+        c = norm.normalize_cond(windows.cond).astype(np.float32)
+        c[~windows.valid] = 0.0
+        cond = torch.from_numpy(c)
     x = norm.normalize(windows.x).astype(np.float32)
     x[~windows.valid] = 0.0
-    return TrainingData(windows, norm, torch.from_numpy(x), torch.from_numpy(windows.valid))
+    return TrainingData(windows, norm, torch.from_numpy(x), torch.from_numpy(windows.valid), cond)
 
 
 def batch_indices(num_items: int, batch_size: int, step: int, seed: int) -> Int[Tensor, " batch"]:

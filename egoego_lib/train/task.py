@@ -66,14 +66,14 @@ class Stage2Task:
     def batch(self, step: int, rows: Tensor) -> Batch:
         idx = batch_indices(len(self.data), self.batch_size, step, self.seed)
         mine = idx[rows]
-        return Batch(
-            {"x": self.data.x[mine], "valid": self.data.valid[mine]},
-            float(self.data.valid[idx].sum()) * POSE_DIMS,
-        )
+        tensors = {"x": self.data.x[mine], "valid": self.data.valid[mine]}
+        if self.data.cond is not None:
+            tensors["cond"] = self.data.cond[mine]
+        return Batch(tensors, float(self.data.valid[idx].sum()) * POSE_DIMS)
 
     def loss(self, model: nn.Module, tensors: dict[str, Tensor], rng: StepRandom) -> tuple[Tensor, Tensor]:
         x, valid = tensors["x"], tensors["valid"]
-        terms = model.loss_terms(x, valid, rng)  # type: ignore[operator]
+        terms = model.loss_terms(x, valid, rng, tensors.get("cond"))  # type: ignore[operator]
         masked = (terms.float() * valid[..., None]).sum()
         return masked, valid.sum().to(torch.float64) * POSE_DIMS
 
@@ -115,5 +115,5 @@ def make_task(config, state: dict[str, Any] | None = None, progress: bool = Fals
         from egoego_lib.train.checkpoint import normalizer_from_dict
 
         normalizer = normalizer_from_dict(state["normalizer"]) if state and "normalizer" in state else None
-        return Stage2Task(load_training_data(data, normalizer), config.batch_size, config.seed)
+        return Stage2Task(load_training_data(data, normalizer, config.seed), config.batch_size, config.seed)
     raise TypeError(f"no training task for data config {type(data).__name__}")

@@ -48,21 +48,38 @@ def runs(tmp_path_factory):
         )
         assert rc == 0
         out[kind] = root / kind
+    rc = train_command(
+        "diffusion",
+        profile="tiny",
+        out=root / "official",
+        data=[data],
+        steps=3,
+        batch_size=4,
+        representation="official",
+        progress=False,
+    )
+    assert rc == 0
+    out["official"] = root / "official"
     return data, out
 
 
 def _oracle(predictor: Stage2Predictor, clip: MotionClip, T: int):
-    """Make the predictor's model return the ground-truth window (canonicalized, normalized)."""
+    """Make the predictor's model return the ground-truth window (in the run's representation, normalized)."""
     J, R = clip.joints.astype(np.float64)[:T], clip.rotations.astype(np.float64)[:T]
     o = predictor.options
     starts = iter(window_starts(T, o.window, o.overlap + o.blend))
+    codec = predictor.codec
 
     def model(cond, valid, prefix, generator):
         s = next(starts)
         e = min(s + predictor.options.window, T)
-        cj, cr, _ = canonicalize(J[s:e], R[s:e])
         x = np.zeros((predictor.options.window, 198))
-        x[: e - s] = predictor.normalizer.normalize(to_pose_vector(cj, cr))
+        if predictor.representation == "official":
+            cj, cr, _ = canonicalize(J[s:e], R[s:e])
+            x[: e - s] = predictor.normalizer.normalize(to_pose_vector(cj, cr))
+        else:
+            frame = codec.frame(J[s, HEAD], R[s, HEAD])
+            x[: e - s] = codec.encode(J[None, s:e], R[None, s:e], J[s:e, HEAD], frame)[0]
         if prefix is not None:  # the stitched prefix must be the previous window's result, re-canonicalized
             np.testing.assert_allclose(prefix[0].numpy(), x[: prefix.shape[1]], atol=1e-4)
         return torch.from_numpy(x).float()[None].expand(cond.shape[0], -1, -1)
@@ -71,11 +88,15 @@ def _oracle(predictor: Stage2Predictor, clip: MotionClip, T: int):
     return J, R
 
 
-@pytest.mark.parametrize("T", [1, 5, 119, 120, 121, 250, 400])
+@pytest.mark.parametrize("T", [2, 5, 119, 120, 121, 250, 400])
 @pytest.mark.parametrize(("joints", "blend"), [("fk", 0), ("predicted", 0), ("fk", 10)])
-def test_oracle_model_reproduces_the_clip_through_windows(runs, T, joints, blend):
+@pytest.mark.parametrize("run", ["diffusion", "official"])
+def test_oracle_model_reproduces_the_clip_through_windows(runs, T, joints, blend, run):
+    """Both representations: the windowing, stitching and decoding give back the ground truth exactly."""
     clip = load_clips(DATA_TINY, "train")[1]  # 01_03, 1128 frames
-    predictor = Stage2Predictor(load_run(runs[1]["diffusion"]), Stage2Options(joints=joints, blend=blend))
+    options = Stage2Options(joints=joints, blend=blend, foot_lock="off")
+    predictor = Stage2Predictor(load_run(runs[1][run]), options)
+    assert predictor.representation == ("official" if run == "official" else "head_relative")
     J, R = _oracle(predictor, clip, T)
     out = predictor.predict(J[:, HEAD], R[:, HEAD], num_samples=2)
     assert out.joints.shape == (2, T, 22, 3) and out.rotations.shape == (2, T, 22, 3, 3)
@@ -107,7 +128,13 @@ def test_head_track_entry_point(runs, tmp_path):
     assert np.abs(samples.joints[0] - samples.joints[1]).max() > 1e-4  # several different samples
     c = samples.clip(0)  # MotionClip-compatible, with IK'd local rotations
     assert c.local_rotations().shape == (clip.num_frames, 22, 3, 3)
-    assert c.fk_residual() < 1e-4  # joints="fk": positions follow the rotations on the canonical body
+    fk = body_from_head_track(
+        runs[1]["diffusion"], path, num_samples=1, options=Stage2Options(joints="fk", foot_lock="off")
+    )
+    assert (
+        fk.clip(0).fk_residual() < 1e-4
+    )  # joints="fk": positions follow the rotations on the canonical body
+    np.testing.assert_allclose(fk.joints[0, :, HEAD], p, atol=1e-9)  # hung from the given head
     np.savez(
         tmp_path / "bad.npz",
         t=np.arange(5) / 30,
@@ -142,6 +169,9 @@ def test_evaluate_command_writes_the_metrics_json(runs, tmp_path):
         "_meta",
         "_per_clip",
     }
+    official = "diffusion (official repr.)"
+    expected |= {official, f"{official} best-of-2 (oracle)", f"{official} [whole]"}
+    expected |= {f"{official} best-of-2 (oracle) [whole]"}
     assert set(res) == expected
     for key in expected - {"_meta", "_per_clip"}:
         assert set(PAPER_METRICS) <= set(res[key]) and all(math.isfinite(res[key][m]) for m in PAPER_METRICS)
