@@ -154,7 +154,7 @@ def verdicts(res: dict, drift: dict, suffix: str = "") -> list[tuple[bool, str]]
 def main(
     samples: int = 10,
     steps: int = 50,
-    temperature: float = 0.0,
+    temperature: float = 1.0,
     train_steps: int | None = None,
     official: bool = True,
     no_fail: bool = False,
@@ -163,8 +163,8 @@ def main(
     """Args:
     samples: Draws per clip for the diffusion model (best of N picks among them; the paper: 200).
     steps: DDIM steps per window.
-    temperature: Scale of the diffusion sampler's initial noise (0: the deterministic DDIM mode; 1: a
-        sample of the model's distribution).
+    temperature: Scale of the diffusion sampler's initial noise (1, the pipeline's default: a sample of the
+        model's distribution; a row with 0, the deterministic DDIM mode, is always added).
     train_steps: Optimiser steps of every model (default: the benchmark's, all alike).
     official: Also train and evaluate the diffusion model in the release's representation.
     no_fail: Exit 0 even when a target is missed.
@@ -190,6 +190,15 @@ def main(
     if official_runs:
         off = evaluate_stage2(corpus, [official_runs["diffusion"]], cfg, split="test")
         results.update({k: v for k, v in off.items() if not k.startswith("_")})
+    mode = replace(cfg, samples=1, options=replace(opts, sampler=replace(opts.sampler, temperature=0.0)))
+    for k, v in evaluate_stage2(corpus, [runs["diffusion"]], mode, split="test").items():
+        if not k.startswith("_"):
+            results[k.replace("diffusion", "diffusion (DDIM mode, T=0)")] = v
+    unlocked = replace(cfg, samples=1, options=replace(opts, foot_lock="off"))
+    for k, v in evaluate_stage2(corpus, list(runs.values()), unlocked, split="test").items():
+        if not k.startswith("_") and "oracle" not in k:
+            name, _, rest = k.partition(" [")
+            results[f"{name} (no foot lock)" + (f" [{rest}" if rest else "")] = v
     facts = {k: model_facts(v) for k, v in runs.items()}
     drift = drift_check(runs["diffusion"], opts)
     drift_official = drift_check(official_runs["diffusion"], opts) if official_runs else None
@@ -224,9 +233,13 @@ def main(
         keys = [
             "diffusion",
             oracle,
+            "diffusion (DDIM mode, T=0)",
             "avatarposer",
             "kinpoly_head",
             "kinpoly_head (learned start)",
+            "diffusion (no foot lock)",
+            "avatarposer (no foot lock)",
+            "kinpoly_head (no foot lock)",
             "diffusion (official repr.)",
             "diffusion (official repr.) best-of-{samples} (oracle)".replace("{samples}", str(samples)),
         ]

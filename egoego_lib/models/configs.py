@@ -57,15 +57,19 @@ def model_preset(
 ) -> ModelConfig:
     """The ``paper`` (official sizes) or ``tiny`` (minutes on 2 CPU cores) config of a model; stage-2 models
     are built for the given representation's condition, with the given weight of the frame-difference
-    loss (0: the release's loss)."""
+    loss (0: the release's loss); the head-relative diffusion model also gets a condition encoder and the
+    v-parameterization (the release: neither)."""
     c = STAGE2_COND_DIMS[representation]
     v = velocity_weight
     if kind == "diffusion":
         d = DiffusionModelConfig()
+        relative = representation != "official"
         return dataclasses.replace(
             d,
-            denoiser=dataclasses.replace(DenoiserConfig.preset(preset), cond_dims=c),
-            diffusion=dataclasses.replace(d.diffusion, velocity_weight=v),
+            denoiser=dataclasses.replace(DenoiserConfig.preset(preset), cond_dims=c, cond_encoder=relative),
+            diffusion=dataclasses.replace(
+                d.diffusion, velocity_weight=v, parameterization="v" if relative else "x0"
+            ),
         )
     if kind == "avatarposer":
         return dataclasses.replace(AvatarPoserConfig.preset(preset), cond_dims=c, velocity_weight=v)

@@ -50,12 +50,17 @@ class DenoiserConfig:
     cond_dims: int = POSE_DIMS
     """Width of the per-frame condition concatenated to x_t: 198 (official: the head dims, noise elsewhere)
     or the head-relative representation's 15."""
+    cond_encoder: bool = False
+    """Also pass the condition through its own two-layer MLP (GELU) added to every frame token, so that the
+    head reaches the network undiluted by the 198 noisy dims it is concatenated with (not in the release)."""
 
     @classmethod
     def preset(cls, name: Preset) -> DenoiserConfig:
         if name == "paper":
             return cls()
-        return cls(n_layers=2, n_heads=4, d_k=48, d_model=192, d_ff=384, dropout=0.0, time_hidden=192)
+        # tiny: d_model must exceed the 198 + condition dims a frame token carries in, or the network cannot
+        # even pass its noisy input through (d_model 192 left a floor on the error at every noise level)
+        return cls(n_layers=2, n_heads=4, d_k=60, d_model=240, d_ff=480, dropout=0.0, time_hidden=240)
 
     @property
     def attention_width(self) -> int:
@@ -69,6 +74,11 @@ class HeadConditionedDenoiser(nn.Module):
         super().__init__()
         self.config = c = config
         self.input = nn.Linear(POSE_DIMS + c.cond_dims, c.d_model)
+        self.cond_mlp = (
+            nn.Sequential(nn.Linear(c.cond_dims, c.d_model), nn.GELU(), nn.Linear(c.d_model, c.d_model))
+            if c.cond_encoder
+            else None
+        )
         self.time_mlp = nn.Sequential(
             nn.Linear(c.time_embed_dim, c.time_hidden), nn.GELU(), nn.Linear(c.time_hidden, c.d_model)
         )
@@ -92,6 +102,8 @@ class HeadConditionedDenoiser(nn.Module):
         if T > self.config.max_frames:
             raise ValueError(f"window of {T} frames exceeds max_frames={self.config.max_frames}")
         frames = self.input(torch.cat([x_t, x_cond], dim=-1))
+        if self.cond_mlp is not None:
+            frames = frames + self.cond_mlp(x_cond)
         step = self.time_mlp(sinusoidal_embedding(t, self.config.time_embed_dim))[:, None]
         tokens = torch.cat([step.to(frames.dtype), frames], dim=1) + self.positions[1 : T + 2].to(
             frames.dtype

@@ -45,6 +45,10 @@ class DiffusionConfig:
     """What the condition tensor holds off the head dims: fresh N(0, 1) noise (official) or zeros."""
     velocity_weight: float = 0.0
     """Weight of the same loss on frame-to-frame differences of the predicted x0 (0 = the release)."""
+    parameterization: Literal["x0", "v"] = "x0"
+    """What the network outputs: x0 itself (the release) or v, with ``x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v``
+    (Salimans & Ho 2022): the same x0 loss, but a skip connection that hands the network the noisy input
+    at low noise, so its capacity goes to the high-noise steps."""
     cond_drop: float = 0.0
     """Share of training windows whose condition is replaced by zeros, so that the same network also
     models the unconditional motion and can be sampled with classifier-free guidance (0 = the release;
@@ -179,6 +183,12 @@ class HeadDiffusion(nn.Module):
         )
         return cond * self.cond_mask + fill * (1.0 - self.cond_mask)
 
+    def _x0(self, out: Tensor, x_t: Tensor, t: Tensor) -> Tensor:
+        """The network's x0 estimate from its output (``parameterization``)."""
+        if self.config.diffusion.parameterization == "x0":
+            return out
+        return self._at(self.sqrt_ac, t) * x_t - self._at(self.sqrt_one_minus_ac, t) * out
+
     # --- training ------------------------------------------------------------------------------------
     def loss_terms(
         self,
@@ -199,7 +209,7 @@ class HeadDiffusion(nn.Module):
         elif self.config.diffusion.cond_drop > 0:
             keep = (rng.randn(1)[:, 0] > _normal_quantile(self.config.diffusion.cond_drop)).to(x0.device)
             cond = cond * keep[:, None, None].to(cond.dtype)
-        pred = self.denoiser(x_t, t, self.condition(cond, cond_noise), valid)
+        pred = self._x0(self.denoiser(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
         diff = pred.float() - x0
         d = self.config.diffusion
         terms = diff.abs() if d.loss == "l1" else diff.square()
@@ -245,9 +255,9 @@ class HeadDiffusion(nn.Module):
 
         def x0_hat(x: Tensor, t: int) -> Tensor:
             tt = torch.full((B,), t, dtype=torch.long, device=cond.device)
-            out = self.denoiser(x, tt, self.condition(cond, randn()), valid).float()
+            out = self._x0(self.denoiser(x, tt, self.condition(cond, randn()), valid).float(), x, tt)
             if guided:
-                free = self.denoiser(x, tt, torch.zeros_like(cond), valid).float()
+                free = self._x0(self.denoiser(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
                 out = free + s.guidance * (out - free)
             return out.clamp(-1.0, 1.0) if clip else out
 

@@ -231,7 +231,7 @@ def default_config(kind: ModelKind, profile: Profile) -> TrainConfig:
             profile="full",
         )
     # Tuned for wall time on 2 cores: small batches and many steps beat large batches at equal time.
-    steps = {"diffusion": 1000, "avatarposer": 400, "kinpoly_head": 400}[kind]
+    steps = 1000  # every stage-2 model alike (a fair comparison: same data, augmentation, steps)
     lr = {"diffusion": 2e-3, "avatarposer": 2e-3, "kinpoly_head": 1e-3}[kind]
     return TrainConfig(
         model=model_preset(kind, "tiny", STAGE2_AUGMENT["representation"], STAGE2_VELOCITY_WEIGHT),
