@@ -10,6 +10,8 @@ The 6D form is PyTorch3D's (first two rows of the matrix) and has torch twins in
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from jaxtyping import Float
 from scipy.spatial.transform import Rotation
@@ -135,6 +137,18 @@ def euler_to_matrix(order: str, angles_rad: Float[Array, "... 3"]) -> Float[Arra
         raise ValueError(f"euler order must be three upper-case axes (intrinsic), got {order!r}")
     angles = np.asarray(angles_rad, dtype=np.float64)
     return _batched(lambda f: Rotation.from_euler(order, f).as_matrix(), angles, 1, (3, 3))
+
+
+def matrix_to_euler(order: str, R: Float[Array, "... 3 3"]) -> Float[Array, "... 3"]:
+    """Intrinsic angles (radians) in ``order`` with ``euler_to_matrix(order, angles) == R``; the inverse
+    above. At gimbal lock (middle angle at ±90°) the split between the outer two angles is arbitrary but
+    the matrix is still reproduced."""
+    if len(order) != 3 or not order.isupper():
+        raise ValueError(f"euler order must be three upper-case axes (intrinsic), got {order!r}")
+    R = np.asarray(R, dtype=np.float64)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        return _batched(lambda f: Rotation.from_matrix(f).as_euler(order), R, 2, (3,))
 
 
 # --- matrices ----------------------------------------------------------------------------------

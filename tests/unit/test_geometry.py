@@ -18,6 +18,7 @@ from egoego_lib.geometry import (
     invert_transform,
     make_transform,
     matrix_to_axis_angle,
+    matrix_to_euler,
     matrix_to_quat,
     matrix_to_rot6d,
     orthonormalize,
@@ -210,6 +211,24 @@ def test_euler_is_intrinsic_product_in_order(angles, order):
 def test_euler_rejects_extrinsic_orders():
     with pytest.raises(ValueError, match="intrinsic"):
         euler_to_matrix("zyx", np.zeros(3))
+    with pytest.raises(ValueError, match="intrinsic"):
+        matrix_to_euler("zyx", np.eye(3))
+
+
+@SETTINGS
+@given(
+    seed=seeds,
+    shape=batch_shapes,
+    order=st.sampled_from(["ZYX", "XYZ", "ZXY", "YXZ", "YZX", "XZY"]),
+    lock=st.booleans(),
+)
+def test_matrix_to_euler_inverts_euler_to_matrix(seed, shape, order, lock):
+    R = rotations(np.random.default_rng(seed), shape)
+    if lock:  # gimbal lock: the middle angle at +-90 degrees
+        angles = matrix_to_euler(order, R)
+        angles[..., 1] = np.pi / 2
+        R = euler_to_matrix(order, angles)
+    assert np.allclose(euler_to_matrix(order, matrix_to_euler(order, R)), R, atol=1e-9)
 
 
 @SETTINGS
