@@ -5,7 +5,8 @@ Dialects (``reference/MOCAP_FORMATS.md`` section 3):
 - ``cmu_motionbuilder`` (A): cgspeed CMU "MotionBuilder-friendly", e.g. assimp-testmodels 01_01.bvh;
 - ``cmu_3dsmax`` (B): cgspeed CMU "3dsMax-friendly", e.g. bvh11 131_01.bvh;
 - ``daz`` (C): DAZ / Second-Life style, e.g. the CMU salsa 60_xx files;
-- ``ab_chest`` (D): the Hips/Ab/Chest/.../LeftToes skeleton of assimp's Boxing_Toes.bvh.
+- ``ab_chest`` (D): the Hips/Ab/Chest/.../LeftToes skeleton of assimp's Boxing_Toes.bvh;
+- ``smpl``: the SMPL joint names themselves (what ``egoego export --to bvh`` writes).
 
 All four are y up, subject's left = +x, facing +z in the rest pose: the SMPL model axes. A table entry
 is a joint name, ``"A|B"`` = the midpoint of two joints (a virtual joint driven by A's rotation), or
@@ -107,6 +108,7 @@ DIALECTS: dict[str, dict[str, str]] = {
             "{side}_wrist": "{Side}Wrist",
         }
     ),
+    "smpl": {name: name for name in JOINT_NAMES},
 }
 assert all(set(t) == set(JOINT_NAMES) for t in DIALECTS.values())
 
