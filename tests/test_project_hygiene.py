@@ -112,13 +112,15 @@ TIERS = {
     "eval": 9,
     "study": 10,
     "viz": 10,
+    "export": 10,
     "workbook": 11,
     "infer": 11,
     "cli": 12,
 }
 """DESIGN.md: conventions -> geometry -> body -> motion -> scene/render/slam/flow -> models -> train ->
 pipeline -> eval -> study/viz -> cli. A module may import its own tier or lower tiers only. ``infer`` (video
-in, every artifact out: it writes the viz pages) and ``workbook`` sit between viz and cli."""
+in, every artifact out: it writes the viz pages) and ``workbook`` sit between viz and cli. ``export`` (files
+for other tools, from clips and infer's body.npz) sits beside viz."""
 
 
 def _module_imports(path: Path) -> set[str]:

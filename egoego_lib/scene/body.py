@@ -175,6 +175,16 @@ def capsule_body(spacing: float = 0.03, skeleton: Skeleton | None = None) -> Bod
     )
 
 
+def capsule_specs(skeleton: Skeleton | None = None) -> tuple[tuple[Array, Array, int, float], ...]:
+    """Every body capsule as ``(a, b, frame, radius)``: its end points in the rest frame of the joint
+    ``frame`` it is rigidly attached to, relative to that joint (metres), and its radius."""
+    skel = skeleton or canonical_skeleton()
+    return tuple(
+        (_endpoint(start, frame, skel), _endpoint(end, frame, skel), frame, radius)
+        for start, end, frame, radius in _CAPSULES
+    )
+
+
 def capsule_segments(
     joints: Float[Array, "*B 22 3"], rotations: Float[Array, "*B 22 3 3"], skeleton: Skeleton | None = None
 ) -> tuple[Float[Array, "*B C 2 3"], Float[Array, " C"]]:
