@@ -13,6 +13,7 @@ import tyro
 from egoego_lib.eval.pipeline import evaluate_pipeline_command
 from egoego_lib.eval.stage1 import evaluate_stage1_command
 from egoego_lib.eval.stage2 import evaluate_stage2_command
+from egoego_lib.export import export_command
 from egoego_lib.infer import infer_command
 from egoego_lib.motion.importer import (
     UNSPECIFIED_LICENCE,
@@ -95,6 +96,7 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "slam": slam_command,
     "head": head_command,
     "infer": infer_command,
+    "export": export_command,
     "train": train_command,
     "reproduce": reproduce_cmd,
 }

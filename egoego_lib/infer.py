@@ -27,6 +27,8 @@ Files in ``OUT`` (DESIGN.md's formats):
   world, metres, plus ``fps``, ``method``, ``seed``, ``run``
   (:func:`egoego_lib.pipeline.infer.load_body_samples` reads it);
 * ``body_sample<i>.npz``: sample i as a native motion clip (:class:`egoego_lib.motion.MotionClip`);
+* with ``--export``: ``body_sample<i>.bvh`` / ``.glb`` / ``_poses.npz`` (AMASS) / ``.csv``
+  (:mod:`egoego_lib.export`, as ``egoego export`` writes them);
 * ``head.npz``: the head trajectory (``t``, ``p``, ``q_wxyz``, ``frame="world"``, ``scale_known``; what
   :func:`egoego_lib.pipeline.stage2.load_head_track` reads); ``head.json``: stage 1's summary and warnings;
 * ``scene.html``, ``side_by_side.mp4``;
@@ -54,6 +56,7 @@ from tqdm.auto import tqdm
 
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.conventions import FPS
+from egoego_lib.export import FORMATS, ExportFormat, export_clip, export_name
 from egoego_lib.models import SamplerConfig, flow_features
 from egoego_lib.pipeline.infer import (
     InferModels,
@@ -126,6 +129,8 @@ class InferOptions:
     """scene.html keeps every n-th frame as an animation key (smaller file; three.js interpolates)."""
     frustum_every: int = 15
     """scene.html draws the head camera's pyramid every n frames."""
+    export: tuple[ExportFormat, ...] = ()
+    """Also write every sample in these formats (``egoego export``'s: bvh, glb, amass, csv)."""
 
     def __post_init__(self) -> None:
         if self.samples < 1:
@@ -136,6 +141,8 @@ class InferOptions:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
         if self.max_video_height < 16:
             raise ValueError(f"max_video_height must be >= 16, got {self.max_video_height}")
+        if not set(self.export) <= set(FORMATS):
+            raise ValueError(f"--export takes {', '.join(FORMATS)}; got {', '.join(self.export)}")
 
 
 ARTIFACTS: dict[str, str] = {
@@ -431,6 +438,9 @@ def _run(
         report.files["body"] = save_body_samples(out / ARTIFACTS["body"], body, o.seed, m.runs["diffusion"])
         for i, clip in enumerate(body.clips(Path(str(inp.source)).stem)):
             report.files[f"sample{i}"] = clip.save(out / f"body_sample{i}.npz")
+            for fmt in o.export:
+                written = export_clip(clip, fmt, out / export_name(f"body_sample{i}", fmt))
+                report.files[f"sample{i}_{fmt}"] = written.path
     with stage("scene"):
         points, rgb = scene_points(est, o.max_points)
         facts["scene_points"] = len(points)
@@ -468,6 +478,7 @@ def infer_command(
     mapper: Literal["global", "incremental"] = "global",
     threads: int = 2,
     slam_cache: Path | None = None,
+    export: tuple[ExportFormat, ...] = (),
     progress: bool = True,
 ) -> int:
     """Full-body motion from any egocentric video (EgoEgo end to end: SLAM, GravityNet, HeadNet, diffusion).
@@ -506,11 +517,12 @@ def infer_command(
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.
         slam_cache: Keep / reuse the SLAM result in this folder (one folder per video).
+        export: Also write every sample as body_sample<i>.bvh / .glb / _poses.npz (amass) / .csv (`egoego export`).
         progress: Show progress bars.
     """
     try:
         options = InferOptions(
-            samples=samples, seed=seed, sampler_steps=steps, mapper=mapper, threads=threads
+            samples=samples, seed=seed, sampler_steps=steps, mapper=mapper, threads=threads, export=export
         )
     except ValueError as e:
         print(f"error: options: {e}", file=sys.stderr)
@@ -567,6 +579,8 @@ def _digest(report: InferReport) -> str:
     )
     lines += [f"  {p.name}" for k, p in report.files.items() if not k.startswith("sample")]
     lines.append(f"  body_sample0..{f.get('samples', 1) - 1}.npz (one native clip per sample)")
+    for fmt in f.get("options", {}).get("export", ()):
+        lines.append(f"  body_sample0..{f.get('samples', 1) - 1}: {export_name('', fmt)} ({fmt} export)")
     if report.warnings:
         lines.append(f"{len(report.warnings)} warnings (above, and in summary.json)")
     return "\n".join(lines)

@@ -17,6 +17,7 @@ import umsgpack
 
 from egoego_lib import infer as infer_mod
 from egoego_lib.conventions import NUM_JOINTS
+from egoego_lib.export import export_name, round_trip
 from egoego_lib.infer import STAGES, infer_command
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.paths import DATA_TINY
@@ -31,6 +32,7 @@ from egoego_lib.viz.meshcat_html import frustum_segments, viewer_js
 from tests.unit.test_train import micro_train_config, small_data
 
 SAMPLES = 3
+EXPORTS = ("bvh", "glb", "amass", "csv")
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +82,9 @@ def inferred(runs):
 
     mp = pytest.MonkeyPatch()
     mp.setattr(infer_mod, "infer_video", keep)
-    rc = infer_command(runs["video"], out, samples=SAMPLES, fov=90.0, steps=2, progress=False, **_runs(runs))
+    rc = infer_command(
+        runs["video"], out, samples=SAMPLES, fov=90.0, steps=2, export=EXPORTS, progress=False, **_runs(runs)
+    )
     mp.undo()
     assert rc == 0
     return out, seen["report"]
@@ -114,6 +118,16 @@ def test_every_artifact_is_written_with_all_samples(inferred, runs):
     assert summary["frames"] == T and summary["samples"] == SAMPLES
     assert summary["runs"]["diffusion"] == str(runs["diffusion"]) and summary["trained_on_first_use"] == []
     assert "git" in summary["provenance"] and summary["warnings"] == head["warnings"]
+
+
+def test_export_writes_every_sample_in_every_format(inferred):
+    out, report = inferred
+    for i in range(SAMPLES):
+        clip = MotionClip.load(out / f"body_sample{i}.npz")
+        for fmt in EXPORTS:
+            path = out / export_name(f"body_sample{i}", fmt)
+            assert report.files[f"sample{i}_{fmt}"] == path
+            assert round_trip(clip, path, fmt).joint_error_mm < 0.01, (i, fmt)
 
 
 def test_scene_page_is_self_contained_with_points_and_camera_path(inferred):
