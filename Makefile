@@ -9,7 +9,7 @@ export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 LINT_PATHS := egoego_lib tests notebooks scripts $(wildcard bench)
 
-.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab browser
+.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab browser test-blender
 
 all: test
 
@@ -41,6 +41,11 @@ unit: $(STAMP) browser
 
 notebooks: $(STAMP)
 	$(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider notebooks/
+
+## Optional, not part of `make test`: Blender imports an exported BVH and GLB headless and finds the same joint
+## positions (needs the Debian packages blender and python3-numpy).
+test-blender: $(STAMP)
+	$(PY) scripts/blender_check.py
 
 format: $(STAMP)
 	$(VENV)/bin/ruff format $(LINT_PATHS)
