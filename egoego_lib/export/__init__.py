@@ -1,7 +1,7 @@
 """Taking motion elsewhere: BVH, glTF binary, AMASS-style SMPL-H parameters and CSV (``egoego export``),
 with the round-trip checks that read them back."""
 
-from egoego_lib.export.check import RoundTrip, read_glb_joints, round_trip
+from egoego_lib.export.check import RoundTrip, export_and_check, read_glb_joints, round_trip, round_trip_table
 from egoego_lib.export.common import ExportError, check_clip
 from egoego_lib.export.exporter import (
     FORMATS,
@@ -23,6 +23,7 @@ __all__ = [
     "ExportResult",
     "RoundTrip",
     "check_clip",
+    "export_and_check",
     "export_clip",
     "export_command",
     "export_file",
@@ -30,4 +31,5 @@ __all__ = [
     "load_motion",
     "read_glb_joints",
     "round_trip",
+    "round_trip_table",
 ]

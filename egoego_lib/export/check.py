@@ -24,6 +24,7 @@ import numpy as np
 from jaxtyping import Float
 
 from egoego_lib.conventions import FPS, JOINT_NAMES, NUM_JOINTS, R_WORLD_REST
+from egoego_lib.eval.report import markdown_table
 from egoego_lib.export.common import fk_joints
 from egoego_lib.export.positions_csv import read_positions_csv
 from egoego_lib.geometry.rotations import quat_to_matrix
@@ -88,6 +89,37 @@ def round_trip(clip: MotionClip, path: str | Path, fmt: str) -> RoundTrip:
         float(err) * 1000.0,
         rot_err,
         (float(shift[0]), float(shift[1]), float(shift[2])),
+    )
+
+
+def export_and_check(
+    clip: MotionClip, folder: str | Path, stem: str, formats: tuple[str, ...] | None = None
+) -> list[RoundTrip]:
+    """Write ``clip`` in every format (or ``formats``) as ``folder/stem.<ext>`` and read each file back."""
+    from egoego_lib.export.exporter import FORMATS, export_clip, export_name
+
+    folder = Path(folder)
+    out = []
+    for fmt in formats or FORMATS:
+        written = export_clip(clip, fmt, folder / export_name(stem, fmt))
+        out.append(round_trip(clip, written.path, fmt))
+    return out
+
+
+def round_trip_table(checks: list[RoundTrip]) -> str:
+    """Markdown: format, file, size and the round-trip errors of each file."""
+    return markdown_table(
+        ("format", "file", "kB", "max joint error (mm)", "max rotation error (deg)"),
+        [
+            (
+                r.format,
+                r.path.name,
+                f"{r.bytes / 1e3:.1f}",
+                f"{r.joint_error_mm:.2g}",
+                "-" if r.rotation_error_deg is None else f"{r.rotation_error_deg:.2g}",
+            )
+            for r in checks
+        ],
     )
 
 
