@@ -1,3 +1,19 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,jupytext
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
 # %% [markdown]
 # # 00 · Quickstart: real motion capture, the canonical body and the paper's metrics
 #
@@ -5,20 +21,34 @@
 # (converted from CMU and DeepMimic captures onto the canonical SMPL-22 body), shows it as a skeleton
 # video and as an interactive 3D page, perturbs it in controlled ways, and computes every metric the
 # paper reports (Sec. 4.1: O_head, T_head, MPJPE, Accel, FS) plus the peers' metrics, exactly as the
-# official code computes them. Every later notebook reuses these pieces.
+# official code computes them. Every later notebook reuses these pieces. Last, it takes motion elsewhere:
+# a clip and a stage-2 sample exported to BVH, glTF, AMASS-style SMPL-H parameters and CSV, each read back.
 
 # %%
+import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import HTML, Image, Markdown, Video, display
 
 from egoego_lib.eval.metrics import PAPER_METRICS
 from egoego_lib.eval.report import explain_metrics, markdown_table
 from egoego_lib.eval.sensitivity import evaluate_perturbed, sweep
+from egoego_lib.export import (
+    FORMATS,
+    export_and_check,
+    export_file,
+    export_name,
+    read_glb_joints,
+    round_trip,
+    round_trip_table,
+)
 from egoego_lib.motion import DATA_TINY, MotionClip, clip_paths
 from egoego_lib.motion.augment import Perturbation, perturb
 from egoego_lib.motion.importer import read_index
 from egoego_lib.paths import resolve
-from egoego_lib.viz import animate_clips, plot_trajectories, skeleton_animation_html
+from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
+from egoego_lib.pipeline.infer import default_run, save_body_samples
+from egoego_lib.train import load_run
+from egoego_lib.viz import animate_clips, plot_skeleton, plot_trajectories, skeleton_animation_html
 from egoego_lib.workbook import record_figures
 
 # %% tags=["parameters"]
@@ -30,6 +60,9 @@ jitter_m = 0.02
 drift_m_per_s = 0.3
 head_tilt_deg = 15.0
 seed = 0
+diffusion_run = (
+    None  # stage-2 run folder for the export demo; None: the tiny run (trained on first use, cached)
+)
 
 # %%
 out = resolve(out_dir)
@@ -136,11 +169,64 @@ assert (
 assert np.all(np.diff([r["O_head"] for r in tilt]) > 0)
 
 # %% [markdown]
+# ## 6. Take the motion elsewhere
+#
+# `egoego export CLIP.npz --to bvh|glb|amass|csv --out FILE` (in Python `egoego_lib.export.export_clip`)
+# writes a clip for other tools: **BVH** for Blender, MotionBuilder and game engines (the canonical skeleton with SMPL joint names,
+# Y up, centimetres, channels `Zrotation Yrotation Xrotation`); **glTF binary** for any glTF viewer (an
+# animated skeleton driving a skinned capsule body); **AMASS-style** SMPL-H parameters (`poses` (T, 156)
+# with zero hands, `trans`, zero `betas`, `mocap_framerate`, `gender` neutral) for SMPL tools; **CSV** joint
+# positions. Each file is read back: BVH and AMASS by this package's importers (which put the floor at
+# z = 0 and the frame-0 pelvis at the origin, so the comparison applies that same translation), the GLB by
+# forward kinematics over its nodes, the CSV as numbers (`export_and_check` does both steps).
+
+# %%
+export_dir = out / "export"
+clip_checks = export_and_check(clip, export_dir, clip.name)
+display(Markdown(round_trip_table(clip_checks)))
+assert all(r.joint_error_mm < 1.0 for r in clip_checks), "every format gives the clip back within 1 mm"
+
+# %% [markdown]
+# A stage-2 sample goes the same way. The tiny diffusion model (notebook 50; trained here on first use, about
+# a minute, then cached under `outputs/runs/`) draws two bodies for this clip's head trajectory;
+# `egoego infer` saves its samples in a `body.npz` like the one below, and `egoego export body.npz` writes
+# one file per sample (`--sample i` picks one). The plot draws a frame of each sample as read back from
+# its `.glb` over the ground truth.
+
+# %%
+run = resolve(diffusion_run) if diffusion_run else default_run("diffusion")[0]
+predictor = Stage2Predictor(load_run(run), Stage2Options())
+head_clip = clip.slice(0, min(clip.num_frames, 120))
+body = predictor.predict(*head_of(head_clip), num_samples=2, seed=seed)
+body_file = save_body_samples(export_dir / "body.npz", body, seed, run)
+sample_checks = []
+for fmt in FORMATS:  # as `egoego export body.npz --to FMT --out stage2.EXT`: one file per sample
+    for i, written in enumerate(export_file(body_file, fmt, export_dir / export_name("stage2", fmt))):
+        sample_checks.append(round_trip(body.clip(i), written.path, fmt))
+display(Markdown(round_trip_table(sample_checks)))
+assert all(r.joint_error_mm < 1.0 for r in sample_checks), "stage-2 samples also come back within 1 mm"
+frame = head_clip.num_frames // 2
+fig = plt.figure(figsize=(5, 5))
+ax3 = fig.add_subplot(projection="3d")
+plot_skeleton(ax3, head_clip.joints[frame], color="k", label="ground truth")
+for i, glb in enumerate(r.path for r in sample_checks if r.format == "glb"):
+    plot_skeleton(ax3, read_glb_joints(glb)[frame], color=f"C{i}", label=glb.name, set_limits=False)
+ax3.set_title(f"frame {frame}: samples read back from .glb")
+ax3.legend(fontsize=7)
+plt.show()
+
+# %% [markdown]
+# Open the `.glb` files in any glTF viewer or in Blender (File > Import > glTF 2.0); import the `.bvh` in
+# Blender with its default axes (forward -Z, up Y) and scale 0.01 (centimetres). `make test-blender` does
+# both headless and compares joint positions.
+
+# %% [markdown]
 # ## Summary
 #
 # The library imported real captures onto one body, the viewers show them without a server, and the
 # metrics respond to exactly the perturbations they should. Later notebooks use the same clip format,
-# the same metrics and the same viewers on the outputs of the models.
+# the same metrics and the same viewers on the outputs of the models; `egoego export` takes any of them to
+# BVH, glTF, AMASS or CSV.
 
 # %%
 record_figures(
@@ -150,4 +236,9 @@ record_figures(
     **{f"perturbed_{k}": values[k] for k in PAPER_METRICS},
     data_tiny_clips=len(rows),
     data_tiny_seconds=round(sum(r["seconds"] for r in rows), 2),
+)
+record_figures(
+    out_dir,
+    export_max_joint_error_mm={r.format: r.joint_error_mm for r in clip_checks},
+    stage2_export_max_joint_error_mm=max(r.joint_error_mm for r in sample_checks),
 )
