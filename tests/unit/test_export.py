@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import csv
 import os
+import warnings
 
-import bvhio
 import numpy as np
 import pygltflib
 import pytest
@@ -35,6 +35,10 @@ from egoego_lib.paths import DATA_TINY
 from egoego_lib.pipeline.infer import save_body_samples
 from egoego_lib.pipeline.stage2 import BodySamples
 from tests.factories import random_local_rotations
+
+with warnings.catch_warnings():  # bvhio 1.5.4 imports PyGLM as `glm`, which PyGLM says will be deprecated
+    warnings.simplefilter("ignore", PendingDeprecationWarning)
+    import bvhio
 
 T = 45
 A = R_WORLD_REST
