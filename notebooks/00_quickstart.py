@@ -41,6 +41,7 @@ from egoego_lib.export import (
     round_trip,
     round_trip_table,
 )
+from egoego_lib.models import SamplerConfig
 from egoego_lib.motion import DATA_TINY, MotionClip, clip_paths
 from egoego_lib.motion.augment import Perturbation, perturb
 from egoego_lib.motion.importer import read_index
@@ -195,7 +196,7 @@ assert all(r.joint_error_mm < 1.0 for r in clip_checks), "every format gives the
 
 # %%
 run = resolve(diffusion_run) if diffusion_run else default_run("diffusion")[0]
-predictor = Stage2Predictor(load_run(run), Stage2Options())
+predictor = Stage2Predictor(load_run(run), Stage2Options(SamplerConfig("ddim", 20)))  # 20 steps: a quick demo
 head_clip = clip.slice(0, min(clip.num_frames, 120))
 body = predictor.predict(*head_of(head_clip), num_samples=2, seed=seed)
 body_file = save_body_samples(export_dir / "body.npz", body, seed, run)
