@@ -96,7 +96,9 @@ def main() -> None:
         "python scripts/train_default_weights.py",
         "```",
         "",
-        f"Config fingerprint `{cfg.fingerprint()}`; git {prov.get('git', {})}; torch {prov.get('versions', {}).get('torch', '?')}.",
+        f"Config fingerprint `{cfg.fingerprint()}`; trained from git `{prov.get('git')}`"
+        + (" with uncommitted changes (recorded in the run's git.diff)" if prov.get("dirty") else "")
+        + f"; torch {prov.get('versions', {}).get('torch', '?')}; {prov.get('created', '')}.",
         "",
         "## Licence and attribution",
         "",
