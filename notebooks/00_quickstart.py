@@ -47,7 +47,8 @@ from egoego_lib.motion.augment import Perturbation, perturb
 from egoego_lib.motion.importer import read_index
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
-from egoego_lib.pipeline.infer import default_run, save_body_samples
+from egoego_lib.pipeline.infer import save_body_samples
+from egoego_lib.pipeline.registry import resolve_run
 from egoego_lib.train import load_run
 from egoego_lib.viz import animate_clips, plot_skeleton, plot_trajectories, skeleton_animation_html
 from egoego_lib.workbook import record_figures
@@ -61,9 +62,7 @@ jitter_m = 0.02
 drift_m_per_s = 0.3
 head_tilt_deg = 15.0
 seed = 0
-diffusion_run = (
-    None  # stage-2 run folder for the export demo; None: the tiny run (trained on first use, cached)
-)
+diffusion_run = "default"  # stage-2 run for the export demo: "default" (shipped weights), "tiny" or a folder
 
 # %%
 out = resolve(out_dir)
@@ -188,14 +187,14 @@ display(Markdown(round_trip_table(clip_checks)))
 assert all(r.joint_error_mm < 1.0 for r in clip_checks), "every format gives the clip back within 1 mm"
 
 # %% [markdown]
-# A stage-2 sample goes the same way. The tiny diffusion model (notebook 50; trained here on first use, about
-# a minute, then cached under `outputs/runs/`) draws two bodies for this clip's head trajectory;
+# A stage-2 sample goes the same way. The shipped diffusion model (`weights/stage2_diffusion`, what
+# `egoego infer` uses; notebook 50 trains and studies the tiny one) draws two bodies for this clip's head trajectory;
 # `egoego infer` saves its samples in a `body.npz` like the one below, and `egoego export body.npz` writes
 # one file per sample (`--sample i` picks one). The plot draws a frame of each sample as read back from
 # its `.glb` over the ground truth.
 
 # %%
-run = resolve(diffusion_run) if diffusion_run else default_run("diffusion")[0]
+run = resolve_run(diffusion_run, "diffusion")[0]
 predictor = Stage2Predictor(load_run(run), Stage2Options(SamplerConfig("ddim", 20)))  # 20 steps: a quick demo
 head_clip = clip.slice(0, min(clip.num_frames, 120))
 body = predictor.predict(*head_of(head_clip), num_samples=2, seed=seed)
