@@ -154,7 +154,7 @@ def verdicts(res: dict, drift: dict, suffix: str = "") -> list[tuple[bool, str]]
 def main(
     samples: int = 10,
     steps: int = 50,
-    temperature: float = 1.0,
+    temperature: float | None = None,
     train_steps: int | None = None,
     official: bool = True,
     no_fail: bool = False,
@@ -163,8 +163,9 @@ def main(
     """Args:
     samples: Draws per clip for the diffusion model (best of N picks among them; the paper: 200).
     steps: DDIM steps per window.
-    temperature: Scale of the diffusion sampler's initial noise (1, the pipeline's default: a sample of the
-        model's distribution; a row with 0, the deterministic DDIM mode, is always added).
+    temperature: Scale of the diffusion sampler's initial noise (default: the pipeline's, 0.3 for the
+        head-relative model, 1 for the release's); rows with 0 (the deterministic DDIM mode) and 1 (a true
+        sample of the model) are always added.
     train_steps: Optimiser steps of every model (default: the benchmark's, all alike).
     official: Also train and evaluate the diffusion model in the release's representation.
     no_fail: Exit 0 even when a target is missed.
@@ -190,10 +191,11 @@ def main(
     if official_runs:
         off = evaluate_stage2(corpus, [official_runs["diffusion"]], cfg, split="test")
         results.update({k: v for k, v in off.items() if not k.startswith("_")})
-    mode = replace(cfg, samples=1, options=replace(opts, sampler=replace(opts.sampler, temperature=0.0)))
-    for k, v in evaluate_stage2(corpus, [runs["diffusion"]], mode, split="test").items():
-        if not k.startswith("_"):
-            results[k.replace("diffusion", "diffusion (DDIM mode, T=0)")] = v
+    for t, n, label in ((0.0, 1, "diffusion (DDIM mode, T=0)"), (1.0, samples, "diffusion (T=1)")):
+        alt = replace(cfg, samples=n, options=replace(opts, sampler=replace(opts.sampler, temperature=t)))
+        for k, v in evaluate_stage2(corpus, [runs["diffusion"]], alt, split="test").items():
+            if not k.startswith("_"):
+                results[k.replace("diffusion", label)] = v
     unlocked = replace(cfg, samples=1, options=replace(opts, foot_lock="off"))
     for k, v in evaluate_stage2(corpus, list(runs.values()), unlocked, split="test").items():
         if not k.startswith("_") and "oracle" not in k:
@@ -234,6 +236,7 @@ def main(
             "diffusion",
             oracle,
             "diffusion (DDIM mode, T=0)",
+            "diffusion (T=1)",
             "avatarposer",
             "kinpoly_head",
             "kinpoly_head (learned start)",

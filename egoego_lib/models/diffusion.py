@@ -69,9 +69,10 @@ class SamplerConfig:
     """Clamp the predicted x0 to [-1, 1] at every step (official ``clip_denoised=True``)."""
     prefix: Literal["clean", "noised"] = "clean"
     """How known prefix frames are written back after each step (official: clean values)."""
-    temperature: float = 1.0
-    """Scale of the initial noise x_T (1 = a true sample; below 1 with deterministic DDIM moves the draw
-    towards the mode; a deviation the paper does not use)."""
+    temperature: float | None = None
+    """Scale of the initial noise x_T (1 = a true sample, the release; below 1 with deterministic DDIM
+    moves the draw towards the mode: a deviation the paper does not use). None: 1 for the release's
+    representation, :data:`HEAD_RELATIVE_TEMPERATURE` for the head-relative one."""
     guidance: float = 1.0
     """Classifier-free guidance weight: x0 = x0(no condition) + w (x0(condition) - x0(no condition));
     1 = plain conditional sampling (the release). Needs a model trained with ``cond_drop > 0``."""
@@ -94,6 +95,13 @@ class DiffusionModelConfig:
     """The forward process and the loss."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     """Default sampler when the caller does not choose one."""
+
+
+HEAD_RELATIVE_TEMPERATURE = 0.3
+"""Default sampler temperature of head-relative models: on the held-out CMU subjects (bench_stage2_accuracy,
+first 120 frames, DDIM-50) temperature 0 / 0.3 / 0.5 / 1 gave MPJPE 129 / 131 / 134 / 145 mm and FS 9.4 /
+9.9 / 10.3 / 15.3 mm with samples 0 / 34 / 55 / (larger) mm apart (APD); 0.3 keeps most of the mode's
+accuracy and still draws different bodies."""
 
 
 def _normal_quantile(p: float) -> float:
@@ -261,7 +269,10 @@ class HeadDiffusion(nn.Module):
                 out = free + s.guidance * (out - free)
             return out.clamp(-1.0, 1.0) if clip else out
 
-        x = write_prefix(randn() * s.temperature, self.timesteps - 1)
+        temperature = s.temperature
+        if temperature is None:
+            temperature = 1.0 if self.official_condition else HEAD_RELATIVE_TEMPERATURE
+        x = write_prefix(randn() * temperature, self.timesteps - 1)
         if s.method == "ddpm":
             for t in range(self.timesteps - 1, -1, -1):
                 x0 = x0_hat(x, t)
