@@ -30,7 +30,7 @@ from egoego_lib.export.positions_csv import read_positions_csv
 from egoego_lib.geometry.rotations import quat_to_matrix
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.floor import estimate_floor_height
-from egoego_lib.motion.importer import import_file
+from egoego_lib.motion.importer import ImportOptions, import_file
 from egoego_lib.motion.resample import resample_motion
 
 Array = np.ndarray
@@ -64,7 +64,7 @@ def round_trip(clip: MotionClip, path: str | Path, fmt: str) -> RoundTrip:
     shift = np.zeros(3)
     rot_err: float | None = None
     if fmt in ("bvh", "amass"):
-        back, _ = import_file(path)
+        back, _ = import_file(path, ImportOptions(clean=False))
         joints, rot = resample_motion(
             clip.rotations.astype(np.float64), clip.joints[:, 0].astype(np.float64), clip.fps, FPS
         )

@@ -228,12 +228,18 @@ def detect_unit(art: Articulated, jmap: JointMap) -> tuple[str, float]:
     return unit, UNITS_M[unit]
 
 
+OWN_DIALECT = "preset:smpl"
+"""What ``egoego export --to bvh`` writes: its zero pose is upright and its sides are right by
+construction, so the up axis comes from the rest pose and the side check is skipped (an exported
+sample's motion may be anything, even a body lying or upside down)."""
+
+
 def up_axis_rotation(art: Articulated, jmap: JointMap) -> tuple[np.ndarray, str]:
     """``(A, name)``: the signed-permutation rotation from file axes to the z-up world that takes the
-    file's up axis (the median head-above-pelvis direction, snapped to an axis) to +z."""
-    d = _positions(art, jmap.joints["head"], art.positions) - _positions(
-        art, jmap.joints["pelvis"], art.positions
-    )
+    file's up axis (the median head-above-pelvis direction, snapped to an axis) to +z. For
+    :data:`OWN_DIALECT` the direction is the rest pose's."""
+    poses = art.rest[None] if jmap.method == OWN_DIALECT else art.positions
+    d = _positions(art, jmap.joints["head"], poses) - _positions(art, jmap.joints["pelvis"], poses)
     d = np.median(d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12), axis=0)
     u = int(np.argmax(np.abs(d)))
     up = np.zeros(3)
@@ -283,7 +289,8 @@ def source_track(art: Articulated, jmap: JointMap) -> tuple[SourceTrack, dict[st
         rest_frames[j] = art.rest_rotations[m.driver]
         virtual[j] = m.virtual
     positions = positions @ A.T * scale
-    _check_sides(art, positions)
+    if jmap.method != OWN_DIALECT:
+        _check_sides(art, positions)
     rest = rest @ A.T * scale
     track = SourceTrack(
         positions=positions,

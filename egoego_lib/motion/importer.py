@@ -72,6 +72,9 @@ class ImportOptions:
     """Fail a clip whose QA is implausible (see :func:`qa_warnings`) instead of importing it with warnings."""
     amc_fps: float = AMC_FPS
     """Frame rate of AMC files (they do not state it; CMU captures at 120 fps)."""
+    clean: bool = True
+    """Trim reference poses and teleports (:func:`continuous_span`) and level a tilted floor. Off for reading
+    back a file this project wrote (export round trips), where every frame is meant to be there."""
 
 
 WARMUP_SECONDS = 0.5
@@ -145,7 +148,9 @@ def finish_clip(
     """Resample, level a tilted capture floor, put the floor at z = 0 and centre; returns the clip and the
     floor facts (``floor_shift_m``, ``floor_tilt_deg`` removed)."""
     joints, rot = resample_motion(rotations, root, src_fps, options.fps)
-    joints, rot, tilt = level_floor(joints, rot, options.fps)
+    tilt = 0.0
+    if options.clean:
+        joints, rot, tilt = level_floor(joints, rot, options.fps)
     floor = estimate_floor_height(joints, options.fps)
     shift = np.array([0.0, 0.0, -floor])
     if options.center_xy:
@@ -177,7 +182,7 @@ def level_floor(
 
 
 def _import_retargeted(track, facts: dict[str, Any], name: str, source: str, options: ImportOptions):
-    track, cut = trim_track(track)
+    track, cut = trim_track(track) if options.clean else (track, {})
     joints, rot, scale = retarget(track)
     clip, floor = finish_clip(
         rot, joints[:, 0], track.fps, name=name, source=source, virtual=track.virtual, options=options

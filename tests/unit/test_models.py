@@ -60,8 +60,10 @@ def test_paper_preset_has_the_official_sizes():
 
 
 def test_tiny_preset_is_small_and_dropout_free():
+    # d_model 240 (wider than the head-relative 213-d input, issue 12): about 1.15 M parameters, a
+    # tenth of the release's 11 M.
     model = build_model(model_preset("diffusion", "tiny"))
-    assert num_parameters(model) < 1e6 and model.config.denoiser.dropout == 0.0
+    assert 1.0e6 < num_parameters(model) < 1.25e6 and model.config.denoiser.dropout == 0.0
 
 
 def test_step_token_is_prepended_and_changes_the_output():
