@@ -207,30 +207,7 @@ def read_bvh(path: str | Path) -> BVH:
     if not np.isfinite(frame_time) or frame_time <= 0:
         raise BVHError(f"{path}: Frame Time must be positive, got {frame_time}")
     n_chan = sum(len(c) for c in channels)
-    values = [t for t, _ in tk.items[tk.i :]]
-    expected = int(n_frames) * n_chan
-    if len(values) < expected:
-        got = len(values) / max(n_chan, 1)
-        raise BVHError(
-            f"{path}: truncated: header declares {int(n_frames)} frames of {n_chan} channels, found {got:.1f} frames"
-        )
-    if len(values) > expected:
-        extra = len(values) - expected
-        if extra % max(n_chan, 1):
-            raise BVHError(f"{path}: {extra} stray values after the {int(n_frames)} declared frames")
-        # Some exporters write a frame more than they declare (assimp's Boxing_Toes.bvh); keep the declared ones.
-        warnings.warn(
-            f"{path}: {extra // n_chan} frame(s) beyond the declared {int(n_frames)} were ignored",
-            stacklevel=2,
-        )
-        values = values[:expected]
-    try:
-        motion = np.array(values, dtype=np.float64).reshape(int(n_frames), n_chan)
-    except ValueError as e:
-        raise BVHError(f"{path}: non-numeric value in the MOTION section ({e})") from e
-    if not np.isfinite(motion).all():
-        bad = int(np.argwhere(~np.isfinite(motion))[0, 0])
-        raise BVHError(f"{path}: NaN or Inf in frame {bad}")
+    motion = _motion_lines(path, tk.items[tk.i :], int(n_frames), n_chan)
     return BVH(
         path=path,
         names=tuple(names),
@@ -240,3 +217,66 @@ def read_bvh(path: str | Path) -> BVH:
         frame_time=frame_time,
         motion=motion,
     )
+
+
+def _motion_lines(path: Path, items: list[tuple[str, int]], n_frames: int, n_chan: int) -> np.ndarray:
+    """(n_frames, n_chan) values, one frame per line, each line checked on its own.
+
+    Reading MOTION as one stream of numbers would let a line 3 values short and a later line 3 values
+    long cancel out and import silently with a joint moved; so every line must hold exactly ``n_chan``
+    values and an error names the line.
+    """
+    lines: list[tuple[int, list[str]]] = []
+    for tok, lineno in items:
+        if lines and lines[-1][0] == lineno:
+            lines[-1][1].append(tok)
+        else:
+            lines.append((lineno, [tok]))
+    rows: list[list[float]] = []
+    for k, (lineno, toks) in enumerate(lines):
+        if k >= n_frames:
+            bad = [ln for ln, t in lines[k:] if len(t) != n_chan]
+            if bad:
+                raise BVHError(
+                    f"{path}: line {bad[0]}: {len(lines) - n_frames} line(s) after the {n_frames} declared frames, "
+                    f"not all with {n_chan} values: remove them or fix the Frames: count"
+                )
+            # Some exporters write a frame more than they declare (assimp's Boxing_Toes.bvh); keep the
+            # declared ones.
+            warnings.warn(
+                f"{path}: {len(lines) - n_frames} frame(s) beyond the declared {n_frames} were ignored",
+                stacklevel=3,
+            )
+            break
+        if len(toks) != n_chan:
+            if k == len(lines) - 1 and len(toks) < n_chan:
+                raise BVHError(
+                    f"{path}: truncated: line {lineno} (frame {k}) has {len(toks)} of {n_chan} values and the header "
+                    f"declares {n_frames} frames: re-export the file"
+                )
+            raise BVHError(
+                f"{path}: line {lineno}: frame {k} has {len(toks)} values, expected {n_chan} (one per channel, one "
+                "frame per line): the line is corrupt; re-export the file"
+            )
+        try:
+            row = [float(t) for t in toks]
+        except ValueError:
+            bad_tok = next(t for t in toks if not _is_float(t))
+            raise BVHError(f"{path}: line {lineno}: non-numeric value {bad_tok!r} in frame {k}") from None
+        if not all(np.isfinite(row)):
+            raise BVHError(f"{path}: line {lineno}: NaN or Inf in frame {k}")
+        rows.append(row)
+    if len(rows) < n_frames:
+        raise BVHError(
+            f"{path}: truncated: header declares {n_frames} frames of {n_chan} channels, found {len(rows)} frame "
+            "lines: re-export the file or fix the Frames: count"
+        )
+    return np.array(rows, dtype=np.float64).reshape(n_frames, n_chan)
+
+
+def _is_float(tok: str) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True

@@ -122,7 +122,41 @@ def test_nan_in_motion(tmp_path, motion):
     lines[-3] = "nan " + lines[-3].split(" ", 1)[1]
     path = tmp_path / "nan.bvh"
     path.write_text("\n".join(lines))
-    with pytest.raises(BVHError, match=r"nan\.bvh: NaN or Inf in frame"):
+    with pytest.raises(BVHError, match=r"nan\.bvh: line \d+: NaN or Inf in frame"):
+        read_bvh(path)
+
+
+def _motion_line_numbers(text: str) -> list[int]:
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time:")) + 1
+    return list(range(start, len(lines)))
+
+
+def test_unbalanced_motion_lines_name_the_line(tmp_path, motion):
+    """One line 3 values short and a later one 3 long: as one stream of numbers they cancel out."""
+    lines = _good_text(motion).splitlines()
+    idx = _motion_line_numbers("\n".join(lines))
+    short, long = idx[5], idx[9]
+    moved = lines[short].split()
+    lines[short] = " ".join(moved[:-3])
+    lines[long] = lines[long] + " " + " ".join(moved[-3:])
+    path = tmp_path / "shifted.bvh"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(
+        BVHError, match=rf"shifted\.bvh: line {short + 1}: frame 5 has \d+ values, expected \d+"
+    ):
+        read_bvh(path)
+
+
+@pytest.mark.parametrize("delta", [-3, 2])
+def test_one_bad_line_in_the_middle(tmp_path, motion, delta):
+    lines = _good_text(motion).splitlines()
+    k = _motion_line_numbers("\n".join(lines))[7]
+    toks = lines[k].split()
+    lines[k] = " ".join(toks[:delta] if delta < 0 else toks + ["0"] * delta)
+    path = tmp_path / "bad.bvh"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(BVHError, match=rf"bad\.bvh: line {k + 1}: frame 7 has {len(toks) + delta} values"):
         read_bvh(path)
 
 
