@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -41,10 +42,31 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
 
 
 def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1, sort_keys: bool = False) -> Path:
+    """Strict JSON (what ``JSON.parse`` and every other reader accept): NaN and +-Inf are written as
+    ``null`` ("unknown"), never as the bare ``NaN`` Python's json module writes by default."""
+    text = dumps_strict(data, indent=indent, sort_keys=sort_keys)
     with atomic_write(path) as f:
-        json.dump(data, f, indent=indent, sort_keys=sort_keys, default=_json_default)
-        f.write("\n")
+        f.write(text + "\n")
     return Path(path)
+
+
+def dumps_strict(data: Any, indent: int | None = None, sort_keys: bool = False) -> str:
+    """``json.dumps`` for our records: numpy values and paths converted, non-finite floats as ``null``,
+    ``allow_nan=False`` so nothing non-standard can slip through."""
+    return json.dumps(json_safe(data), indent=indent, sort_keys=sort_keys, allow_nan=False)
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with numpy scalars / arrays as lists, paths as strings, NaN and +-Inf as None."""
+    if isinstance(value, dict):
+        return {k if isinstance(k, str) else str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, (str, int)):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return json_safe(_json_default(value))
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
@@ -56,7 +78,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 def write_jsonl_atomic(path: str | Path, rows: Iterable[dict[str, Any]]) -> Path:
     with atomic_write(path) as f:
         for row in rows:
-            f.write(json.dumps(row, sort_keys=True, default=_json_default) + "\n")
+            f.write(dumps_strict(row, sort_keys=True) + "\n")
     return Path(path)
 
 

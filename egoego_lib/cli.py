@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -10,6 +9,8 @@ from typing import Annotated, Literal
 
 import tyro
 
+from egoego_lib.atomic import dumps_strict
+from egoego_lib.errors import EXIT_USER_ERROR, UserError, describe_os_error
 from egoego_lib.eval.pipeline import evaluate_pipeline_command
 from egoego_lib.eval.stage1 import evaluate_stage1_command
 from egoego_lib.eval.stage2 import evaluate_stage2_command
@@ -78,7 +79,7 @@ def import_cmd(
     for r in report.imported:
         folders[r.get("folder", "")] = folders.get(r.get("folder", ""), 0) + 1
     print(
-        json.dumps(
+        dumps_strict(
             {
                 "imported": len(report.imported),
                 "failed": len(report.failed),
@@ -147,13 +148,58 @@ def _group_help(name: str) -> Callable[[], int]:
     return show
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exception types that mean bad input (files, options, runs), not a bug: reported as one
+    ``error: ...`` line and exit code 2, never a traceback."""
+    from egoego_lib.export.common import ExportError
+    from egoego_lib.motion.clip import ClipError
+    from egoego_lib.scene.base import SceneError
+    from egoego_lib.slam.base import BackendUnavailable, SlamInputError
+    from egoego_lib.slam.intrinsics import IntrinsicsError
+    from egoego_lib.slam.trajectory import TrajectoryError
+    from egoego_lib.study.design import StudyError
+    from egoego_lib.synth.dataset import SynthInputError
+    from egoego_lib.train.checkpoint import CheckpointError
+
+    return (
+        UserError,
+        ClipError,
+        SceneError,
+        SlamInputError,
+        BackendUnavailable,
+        IntrinsicsError,
+        TrajectoryError,
+        StudyError,
+        SynthInputError,
+        CheckpointError,
+        ExportError,
+    )
+
+
+def error_line(e: BaseException) -> str:
+    """The one line a command prints for a user error: ``error: <what>: <fix>``."""
+    text = describe_os_error(e) if isinstance(e, OSError) else str(e) or type(e).__name__
+    return "error: " + " ".join(text.split("\n")[0].split())
+
+
 def main(argv: list[str] | None = None) -> None:
+    """Run one command; a user error (:func:`_user_errors`, a file-system error) prints one
+    ``error: <what>: <fix>`` line and exits 2."""
     args = sys.argv[1:] if argv is None else list(argv)
-    if args and args[0] in GROUPS:
-        rc = tyro.extras.subcommand_cli_from_dict(GROUPS[args[0]], args=args[1:], prog=f"egoego {args[0]}")
-    else:
-        commands = {**COMMANDS, **{g: _group_help(g) for g in GROUPS}}
-        rc = tyro.extras.subcommand_cli_from_dict(commands, args=args, prog="egoego")
+    try:
+        if args and args[0] in GROUPS:
+            rc = tyro.extras.subcommand_cli_from_dict(
+                GROUPS[args[0]], args=args[1:], prog=f"egoego {args[0]}"
+            )
+        else:
+            commands = {**COMMANDS, **{g: _group_help(g) for g in GROUPS}}
+            rc = tyro.extras.subcommand_cli_from_dict(commands, args=args, prog="egoego")
+    except (OSError, *_user_errors()) as e:
+        print(error_line(e), file=sys.stderr)
+        rc = EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("error: interrupted: rerun the same command to resume where it can", file=sys.stderr)
+        rc = 130
     raise SystemExit(rc if isinstance(rc, int) else 0)
 
 

@@ -30,6 +30,7 @@ import numpy as np
 import tyro
 from tqdm.auto import tqdm
 
+from egoego_lib.atomic import dumps_strict
 from egoego_lib.eval.metrics import PAPER_METRICS, apd, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -327,7 +328,7 @@ def evaluate_stage2_command(
     runs = [resolve_run(r, "diffusion", progress)[0] for r in run]
     results = evaluate_stage2(motions, runs, cfg, split, clips, progress)
     json.parent.mkdir(parents=True, exist_ok=True)
-    json.write_text(jsonlib.dumps(results, indent=1) + "\n")
+    json.write_text(dumps_strict(results, indent=1) + "\n")
     print(table3_markdown(results))
     return 0
 

@@ -45,7 +45,6 @@ and says so in a warning.
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
 from dataclasses import dataclass, replace
@@ -56,7 +55,7 @@ import numpy as np
 import tyro
 from jaxtyping import Float
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import dumps_strict, write_json_atomic
 from egoego_lib.conventions import FPS, R_WORLD_REST
 from egoego_lib.geometry.gravity import gravity_alignment, yaw_rotation
 from egoego_lib.geometry.rotations import orthonormalize
@@ -556,7 +555,7 @@ def head_command(
     est.track.trajectory().save(out)
     summary = est.summary() | {"trajectory": str(out)}
     write_json_atomic(out.with_suffix(".json"), summary)
-    print(json.dumps(summary, indent=1, default=str))
+    print(dumps_strict(summary, indent=1))
     return 0
 
 

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import tyro
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import dumps_strict, write_json_atomic
 from egoego_lib.slam.base import BackendUnavailable, SlamBackend, SlamError, SlamInputError, SlamResult
 from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
 from egoego_lib.slam.evaluate import SlamEvaluation, evaluate_trajectory
@@ -181,7 +181,7 @@ def slam_command(
     elif plot is not None:
         print("note: --plot needs ground truth (a sequence folder); no plot written", file=sys.stderr)
     write_json_atomic(out.with_suffix(".json"), summary)
-    print(json.dumps({k: v for k, v in summary.items() if k != "metrics"}, indent=1, default=_num))
+    print(dumps_strict({k: v for k, v in summary.items() if k != "metrics"}, indent=1))
     return 0
 
 

@@ -109,17 +109,29 @@ def read_responses(paths: Sequence[str | Path], key: StudyKey) -> tuple[list[Res
     for path in paths:
         name = str(path)
         try:
-            text = Path(path).read_text(encoding="utf-8-sig")
-        except (OSError, UnicodeDecodeError) as e:
-            issues.append(Issue(name, 0, "malformed", f"unreadable file ({e})"))
+            data = Path(path).read_bytes()
+        except OSError as e:
+            issues.append(Issue(name, 0, "malformed", f"unreadable file ({e.strerror or e})"))
             continue
-        reader = csv.reader(text.splitlines())
+        lines, undecodable = _decode_lines(data)
+        for line, msg in undecodable:
+            issues.append(Issue(name, line, "malformed", msg))
+            read += line > 1
+        reader = csv.reader(lines)
         header = next(reader, None)
-        if header is None:
+        if header is None or not any(h.strip() for h in header):
             issues.append(Issue(name, 0, "malformed", "empty file (no header)"))
             continue
         header = [h.strip() for h in header]
-        if sorted(header) != sorted(CSV_COLUMNS):
+        extra = [h for h in header if h not in CSV_COLUMNS]
+        if extra and sorted(h for h in header if h in CSV_COLUMNS) == sorted(CSV_COLUMNS):
+            # Columns beyond the seven (a spreadsheet's notes, a timestamp) are ignored; the rows still count.
+            issues.append(
+                Issue(
+                    name, 1, "extra_columns", f"columns {','.join(extra)} are not used (ignored; rows kept)"
+                )
+            )
+        elif sorted(header) != sorted(CSV_COLUMNS):
             rest = sum(1 for r in reader if any(f.strip() for f in r))
             issues.append(
                 Issue(
@@ -142,6 +154,7 @@ def read_responses(paths: Sequence[str | Path], key: StudyKey) -> tuple[list[Res
                 issues += [Issue(name, line, kind, msg) for kind, msg in problems]
                 continue
             row = dict(zip(header, (f.strip() for f in fields), strict=True))
+            row = {k: v for k, v in row.items() if k in CSV_COLUMNS}
             ident = (row["rater_id"], row["question_id"])
             if ident in first_seen:
                 f0, l0, c0 = first_seen[ident]
@@ -159,6 +172,24 @@ def read_responses(paths: Sequence[str | Path], key: StudyKey) -> tuple[list[Res
             first_seen[ident] = (name, line, row["choice"])
             rows.append(Response(row["rater_id"], row["question_id"], row["choice"], name, line))
     return rows, issues, read
+
+
+def _decode_lines(data: bytes) -> tuple[list[str], list[tuple[int, str]]]:
+    """The file's lines as text, and (line, message) for each line that is not UTF-8 (left blank, so one
+    bad byte costs one row, not the file)."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    lines: list[str] = []
+    bad: list[tuple[int, str]] = []
+    for i, raw in enumerate(data.split(b"\n"), 1):
+        try:
+            lines.append(raw.decode("utf-8").rstrip("\r"))
+        except UnicodeDecodeError as e:
+            lines.append("")
+            bad.append(
+                (i, f"not UTF-8 text (byte 0x{raw[e.start]:02x} at column {e.start + 1}); row not counted")
+            )
+    return lines, bad
 
 
 def _row_problems(fields, header, key: StudyKey, questions, known) -> list[tuple[str, str]]:

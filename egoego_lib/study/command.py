@@ -3,7 +3,6 @@ profile defaults they share with notebooks/70_human_study."""
 
 from __future__ import annotations
 
-import json as jsonlib
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -12,7 +11,8 @@ from typing import Annotated, Literal
 
 import tyro
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import dumps_strict, write_json_atomic
+from egoego_lib.errors import check_writable_file
 from egoego_lib.paths import resolve
 from egoego_lib.study.analysis import AnalysisOptions, analyze, summary_markdown
 from egoego_lib.study.build import KEY_FILE, BuiltStudy, StudyConfig, build_study
@@ -188,7 +188,7 @@ def study_build_command(
         "stand_ins": key.stand_ins,
         "seconds": round(built.seconds, 1),
     }
-    print(jsonlib.dumps(summary, indent=1))
+    print(dumps_strict(summary, indent=1))
     return 0
 
 
@@ -240,8 +240,22 @@ def study_analyze_command(
     if missing:
         print(f"error: response files not found: {', '.join(missing)}", file=sys.stderr)
         return 2
+    for path, option in ((json, "--json"), (markdown, "--markdown"), (chart, "--chart")):
+        if path is not None:
+            check_writable_file(path, option)
     options = AnalysisOptions(max_attention_failures, min_attention_answered, bootstrap, seed=seed)
     result = analyze(responses, study_key, options)
+    for issue in result["issues"]:
+        print(f"{issue['file']}:{issue['line']}: {issue['kind']}: {issue['message']}", file=sys.stderr)
+    counts = result["counts"]
+    if not counts["judgments"]:
+        print(
+            f"error: no judgments to analyze ({counts['rows_read']} rows read, {counts['rows_counted']} counted, "
+            f"{counts['raters_kept']} of {counts['raters']} raters kept): fix the rows listed above or collect "
+            f"answers first; nothing written",
+            file=sys.stderr,
+        )
+        return 2
     write_json_atomic(json, result)
     text = summary_markdown(result)
     print(text)
@@ -251,9 +265,13 @@ def study_analyze_command(
         from egoego_lib.study.charts import results_figure
 
         results_figure({study_key.study: result}).savefig(chart, dpi=120)
-    for issue in result["issues"]:
-        print(f"{issue['file']}:{issue['line']}: {issue['kind']}: {issue['message']}", file=sys.stderr)
-    return 1 if strict and result["issues"] else 0
+    if strict and result["issues"]:
+        print(
+            f"error: {len(result['issues'])} problems in the responses (above): fix them, or run without --strict",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
 
 
 def study_serve_command(
@@ -311,5 +329,5 @@ def study_simulate_command(
     )
     panel = simulate_panel(key, model, raters, seed)
     write_responses_csv(panel.rows, out)
-    print(jsonlib.dumps({"written": str(out), **panel.describe(), "expected_shares": panel.truth}, indent=1))
+    print(dumps_strict({"written": str(out), **panel.describe(), "expected_shares": panel.truth}, indent=1))
     return 0

@@ -180,8 +180,15 @@ class StudyKey:
         path = Path(path)
         if not path.is_file():
             raise StudyError(f"{path}: no study key; build the study first (egoego study build --out DIR)")
-        data = json.loads(path.read_text())
-        if data.get("format") != "egoego-study-key/1":
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise StudyError(
+                f"{path}: unreadable study key ({type(e).__name__}: {e}); pass the key.json that "
+                "`egoego study build` wrote"
+            ) from None
+        if not isinstance(data, dict) or data.get("format") != "egoego-study-key/1":
+            data = data if isinstance(data, dict) else {}
             raise StudyError(f"{path}: not a study key (format {data.get('format')!r})")
         try:
             questions = [Question(**q) for q in data["questions"]]

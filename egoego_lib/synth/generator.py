@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from egoego_lib.atomic import dumps_strict
 from egoego_lib.motion.clip import ClipError, MotionClip
 from egoego_lib.render.gl import Renderer
 from egoego_lib.scene.placement import Placer
@@ -301,5 +302,5 @@ def synth_command(
         "seconds": round(report.seconds, 2),
         "dataset": report.stats,
     }
-    print(json.dumps(summary, indent=1))
+    print(dumps_strict(summary, indent=1))
     return summary

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 
 import tyro
 
+from egoego_lib.atomic import dumps_strict
 from egoego_lib.models import ModelKind, model_preset
 from egoego_lib.models.configs import stage2_velocity_weight
 from egoego_lib.paths import OUTPUTS, resolve
@@ -137,7 +138,9 @@ def train_command(
     result = train(cfg, out, progress=progress)
     d = init_distributed()
     if d.is_main:
-        print(json.dumps({"run": str(result.run_dir), "step": result.step, "final_loss": result.final_loss}))
+        print(
+            dumps_strict({"run": str(result.run_dir), "step": result.step, "final_loss": result.final_loss})
+        )
     shutdown(d)
     return 0
 

@@ -15,7 +15,6 @@ and loss); everything else (optimiser, EMA, checkpoints, resume, DDP, logging) i
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 from tqdm.auto import tqdm
 
+from egoego_lib.atomic import dumps_strict
 from egoego_lib.models import StepRandom, build_model, num_parameters
 from egoego_lib.paths import resolve
 from egoego_lib.train.checkpoint import (
@@ -127,7 +127,7 @@ def train(
         if ckpt is None:
             write_run_json(run_dir, config, task.state(), prov)
             atomic_write_text(run_dir / "git.diff", git_diff())
-        atomic_write_text(run_dir / "loss.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+        atomic_write_text(run_dir / "loss.jsonl", "".join(dumps_strict(h) + "\n" for h in history))
 
     net: nn.Module = _LossTerms(model, task)
     if d.enabled:
@@ -164,7 +164,7 @@ def train(
             bar.set_postfix(loss=f"{point['loss']:.4f}")
             if d.is_main:
                 with (run_dir / "loss.jsonl").open("a") as f:
-                    f.write(json.dumps(point) + "\n")
+                    f.write(dumps_strict(point) + "\n")
         bar.update(1)
         if done % config.checkpoint_every == 0 or done == end:
             pending = all_reduce_sum(interval_sum, d)  # collective: every process takes part
