@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 import tyro
 
 from egoego_lib.atomic import dumps_strict
-from egoego_lib.errors import EXIT_USER_ERROR, UserError, describe_os_error
+from egoego_lib.errors import EXIT_USER_ERROR, UserError, check_writable_dir, describe_os_error
 from egoego_lib.eval.pipeline import evaluate_pipeline_command
 from egoego_lib.eval.stage1 import evaluate_stage1_command
 from egoego_lib.eval.stage2 import evaluate_stage2_command
@@ -60,10 +60,30 @@ def import_cmd(
         strict_qa: Fail clips whose QA is implausible instead of importing them with a warning.
         test_subjects: CMU subjects to hold out: also write OUT/split.json (train = every other clip).
     """
+    missing = [str(p) for p in sources if not p.exists()]
+    if missing:
+        raise UserError(
+            f"not found: {', '.join(missing)}", "check the paths of the files or folders to import"
+        )
+    existed = out.exists()
+    check_writable_dir(out)
     options = ImportOptions(
         fps=fps, licence=licence, smplx_models=smplx_models, joint_map=joint_map, strict_qa=strict_qa
     )
     report = import_sources(sources, out, options, test_subjects=tuple(test_subjects or ()))
+    if not report.imported and not existed and out.is_dir() and not any(out.iterdir()):
+        out.rmdir()  # made by this call for nothing
+    if not report.imported and report.failed:
+        for _path, why in report.failed:
+            print(f"FAILED: {why}", file=sys.stderr)
+        raise UserError(
+            f"nothing imported: all {len(report.failed)} files failed (above)",
+            "fix or leave out those files; nothing was written",
+        )
+    if not report.imported and not report.skipped:
+        raise UserError(
+            f"no motion files in {', '.join(map(str, sources))}", "give BVH, ASF/AMC, JSON or npz files"
+        )
     for _path, why in report.skipped:
         print(f"skipped: {why}", file=sys.stderr)
     for _path, why in report.failed:

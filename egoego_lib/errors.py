@@ -9,6 +9,7 @@ treats alike) with a message that names the file or option, the problem and what
 from __future__ import annotations
 
 import errno
+import tempfile
 from pathlib import Path
 
 EXIT_USER_ERROR = 2
@@ -46,6 +47,17 @@ def describe_os_error(e: OSError) -> str:
     return f"{where}: {what}: {fix}" if where else f"{what}: {fix}"
 
 
+def npz_problem(e: BaseException) -> str:
+    """What is wrong with a file ``np.load(..., allow_pickle=False)`` refused, in our words: numpy's own
+    message for a non-npz file advises ``allow_pickle=True``, which would run code from the file."""
+    text = str(e)
+    if "allow_pickle" in text or "pickled" in text:
+        return "not a NumPy .npz archive (nor .npy); pickled data is never loaded"
+    if isinstance(e, EOFError) or "zip" in text.lower() or "truncated" in text.lower():
+        return f"not a complete .npz archive ({text or type(e).__name__})"
+    return text or type(e).__name__
+
+
 def check_writable_file(path: str | Path, option: str = "--out") -> Path:
     """Fail early (before a long run) when ``path`` cannot be written: its folder is created if missing;
     raises :class:`UserError` naming the option."""
@@ -54,9 +66,8 @@ def check_writable_file(path: str | Path, option: str = "--out") -> Path:
         raise UserError(f"{option} {path}: is a folder", "give a file name")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        probe = path.parent / f".{path.name}.write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.write-test-"):
+            pass
     except OSError as e:
         raise UserError(
             f"{option} {path}: cannot write here ({e.strerror or e})", "choose another path"
@@ -71,9 +82,8 @@ def check_writable_dir(path: str | Path, option: str = "--out") -> Path:
         raise UserError(f"{option} {path}: is a file, not a folder", "choose a folder (or remove the file)")
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
+            pass
     except OSError as e:
         raise UserError(
             f"{option} {path}: cannot write here ({e.strerror or e})", "choose another folder"
@@ -81,4 +91,11 @@ def check_writable_dir(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
-__all__ = ["EXIT_USER_ERROR", "UserError", "check_writable_dir", "check_writable_file", "describe_os_error"]
+__all__ = [
+    "EXIT_USER_ERROR",
+    "UserError",
+    "check_writable_dir",
+    "check_writable_file",
+    "describe_os_error",
+    "npz_problem",
+]

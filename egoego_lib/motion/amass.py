@@ -18,6 +18,7 @@ import numpy as np
 from egoego_lib.body.kinematics import forward_kinematics
 from egoego_lib.body.skeleton import Skeleton, canonical_skeleton
 from egoego_lib.conventions import LEFT_LEG, NUM_JOINTS, RIGHT_LEG
+from egoego_lib.errors import npz_problem
 from egoego_lib.geometry.rotations import axis_angle_to_matrix
 from egoego_lib.motion.clip import ClipError
 
@@ -50,7 +51,9 @@ def read_amass(path: str | Path) -> dict[str, np.ndarray | float]:
     except ClipError:
         raise
     except (OSError, ValueError, EOFError) as e:
-        raise ClipError(f"{path}: unreadable npz ({e})") from e
+        raise ClipError(
+            f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+        ) from None
     T = poses.shape[0] if poses.ndim == 2 else -1
     if poses.ndim != 2 or poses.shape[1] < 3 * NUM_JOINTS:
         raise ClipError(f"{path}: 'poses' must be (T, >= 66) axis-angle, got {poses.shape}")

@@ -19,6 +19,7 @@ import numpy as np
 from egoego_lib.atomic import atomic_write
 from egoego_lib.body.kinematics import global_to_local, joints_from_global
 from egoego_lib.conventions import FPS, HEAD, NUM_JOINTS
+from egoego_lib.errors import npz_problem
 
 REQUIRED_KEYS = ("joints", "rotations", "fps", "name", "source", "licence", "virtual")
 
@@ -118,7 +119,9 @@ class MotionClip:
         except ClipError:
             raise
         except (OSError, ValueError, EOFError) as e:
-            raise ClipError(f"{path}: unreadable npz ({e})") from e
+            raise ClipError(
+                f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+            ) from None
         try:
             return cls(
                 joints=fields["joints"],

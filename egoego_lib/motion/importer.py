@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 from egoego_lib.atomic import write_json_atomic, write_jsonl_atomic
 from egoego_lib.body.skeleton import canonical_skeleton
 from egoego_lib.conventions import FPS, HEAD, NUM_JOINTS
+from egoego_lib.errors import npz_problem
 from egoego_lib.geometry.rotations import axis_angle_to_matrix
 from egoego_lib.motion.amass import amass_to_canonical, is_amass, read_amass, smplh_leg_length
 from egoego_lib.motion.asf import AMC_FPS, read_asf_amc
@@ -262,7 +263,9 @@ def _import_npz(path: Path, name: str, source: str, options: ImportOptions):
         with np.load(path, allow_pickle=False) as data:
             files = list(data.files)
     except (OSError, ValueError, EOFError) as e:
-        raise ClipError(f"{path}: unreadable npz ({e})") from e
+        raise ClipError(
+            f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+        ) from None
     if is_amass(files):
         d = read_amass(path)
         poses, trans, fps = d["poses"], d["trans"], float(d["fps"])  # type: ignore[arg-type]
@@ -506,6 +509,7 @@ def import_sources(
     existing index by clip name). Bad files are listed in the report and never leave a partial npz.
     ``test_subjects`` (CMU subject numbers): also write ``split.json`` holding those subjects out."""
     out_dir = Path(out_dir)
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     files = discover(sources)
     names = _unique_names(files)
@@ -543,6 +547,10 @@ def import_sources(
             }
         )
     index_path = out_dir / "index.jsonl"
+    if not report.imported and not index_path.exists():
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()  # nothing imported into a folder this call made: leave no empty index or folder
+        return report
     fresh = {r["name"] for r in report.imported}
     kept = [r for r in read_index(index_path) if r["name"] not in fresh and (out_dir / r["file"]).exists()]
     rows = sorted(kept + report.imported, key=lambda r: r["name"])

@@ -57,6 +57,7 @@ from jaxtyping import Float
 
 from egoego_lib.atomic import dumps_strict, write_json_atomic
 from egoego_lib.conventions import FPS, R_WORLD_REST
+from egoego_lib.errors import check_writable_file
 from egoego_lib.geometry.gravity import gravity_alignment, yaw_rotation
 from egoego_lib.geometry.rotations import orthonormalize
 from egoego_lib.geometry.transforms import invert_transform, make_transform
@@ -535,8 +536,12 @@ def head_command(
     """
     out = Path(out)
     if out.suffix != ".npz":
-        print(f"error: --out must end in .npz, got {out}", file=sys.stderr)
+        print(
+            f"error: --out {out}: must end in .npz: give a trajectory file name like head.npz",
+            file=sys.stderr,
+        )
         return 2
+    check_writable_file(out)  # before the (minutes of) SLAM, not after
     try:
         models = default_models(gravitynet, headnet)
         est = estimate_head(

@@ -13,6 +13,7 @@ import numpy as np
 import tyro
 
 from egoego_lib.atomic import dumps_strict, write_json_atomic
+from egoego_lib.errors import check_writable_file
 from egoego_lib.slam.base import BackendUnavailable, SlamBackend, SlamError, SlamInputError, SlamResult
 from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
 from egoego_lib.slam.evaluate import SlamEvaluation, evaluate_trajectory
@@ -123,8 +124,12 @@ def slam_command(
     """
     out = Path(out)
     if out.suffix != ".npz":
-        print(f"error: --out must end in .npz, got {out}", file=sys.stderr)
+        print(
+            f"error: --out {out}: must end in .npz: give a trajectory file name like head.npz",
+            file=sys.stderr,
+        )
         return 2
+    check_writable_file(out)  # before the (minutes of) SLAM, not after
     quality = QualityConfig(max_gap=max_gap, strict=strict)
     try:
         inp = load_input(source, intrinsics, fov, None, max_frames, stride)

@@ -179,7 +179,7 @@ def make_plan(motions: Path, config: SynthConfig) -> Plan:
             if not config.skip_short:
                 raise SynthInputError(
                     f"{path}: motion too short ({n} frames < {shortest} = min_frames + drop_frames); "
-                    "remove it or pass skip_short"
+                    "remove it, or pass --skip-short to record it as a reject and go on"
                 )
             input_rejects.append(
                 {

@@ -139,6 +139,15 @@ def synthesize(
     motions, out = Path(motions), Path(out)
     t_start = time.perf_counter()
     plan = make_plan(motions, config)
+    if not plan.units:
+        reasons = sorted({r["reason"] for r in plan.input_rejects}) or ["no motion windows"]
+        raise SynthInputError(
+            f"{motions}: nothing to synthesize: all {len(plan.input_rejects)} motions were rejected "
+            f"({', '.join(reasons)}; shortest usable: {config.placement.shortest_window} frames); give longer "
+            "clips or a smaller --window; nothing written"
+        )
+    if out.exists() and not out.is_dir():
+        raise SynthInputError(f"--out {out}: is a file, not a folder; choose a folder (or remove the file)")
     out.mkdir(parents=True, exist_ok=True)
     _check_dataset(out, _dataset_json(plan, config, motions))
     seq_dir, rej_dir = out / "sequences", out / "rejects"
@@ -277,22 +286,27 @@ def synth_command(
         progress: show a progress bar.
     """
     base = SynthConfig()
-    config = SynthConfig(
-        seed=seed,
-        scenes=scenes,
-        scene_files=tuple(str(p) for p in scene_files),
-        floor_height=floor_height,
-        floor_label=floor_label,
-        up_axis=up_axis,
-        test_fraction=test_fraction,
-        copies=copies,
-        size=size,
-        fov_deg=fov_deg,
-        depth=depth,
-        flow=flow,
-        skip_short=skip_short,
-        placement=replace(base.placement, window=window),
-    )
+    if Path(out).exists() and not Path(out).is_dir():
+        raise SynthInputError(f"--out {out}: is a file, not a folder; choose a folder (or remove the file)")
+    try:
+        config = SynthConfig(
+            seed=seed,
+            scenes=scenes,
+            scene_files=tuple(str(p) for p in scene_files),
+            floor_height=floor_height,
+            floor_label=floor_label,
+            up_axis=up_axis,
+            test_fraction=test_fraction,
+            copies=copies,
+            size=size,
+            fov_deg=fov_deg,
+            depth=depth,
+            flow=flow,
+            skip_short=skip_short,
+            placement=replace(base.placement, window=window),
+        )
+    except ValueError as e:
+        raise SynthInputError(f"options: {e}; fix the option (see egoego synth --help)") from None
     report = synthesize(Path(motions), Path(out), config, parse_shard(shard), progress=progress)
     summary = {
         "written": report.written,

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 import tyro
 
 from egoego_lib.atomic import dumps_strict
+from egoego_lib.errors import UserError, check_writable_dir
 from egoego_lib.models import ModelKind, model_preset
 from egoego_lib.models.configs import stage2_velocity_weight
 from egoego_lib.paths import OUTPUTS, resolve
@@ -132,9 +133,23 @@ def train_command(
             windows, min-max, no frame-difference loss).
         progress: Show a progress bar.
     """
-    cfg = resolve_config(
-        model, profile, data, holdout, steps, batch_size, lr, checkpoint_every, stride, seed, representation
-    )
+    try:
+        cfg = resolve_config(
+            model,
+            profile,
+            data,
+            holdout,
+            steps,
+            batch_size,
+            lr,
+            checkpoint_every,
+            stride,
+            seed,
+            representation,
+        )
+    except ValueError as e:  # the options themselves (e.g. --steps 0, --stride for GravityNet)
+        raise UserError(f"options: {e}", "fix the option (see egoego train --help)") from None
+    check_writable_dir(out)
     result = train(cfg, out, progress=progress)
     d = init_distributed()
     if d.is_main:

@@ -16,6 +16,7 @@ and loss); everything else (optimiser, EMA, checkpoints, resume, DDP, logging) i
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,8 +76,18 @@ def _same_run(saved: dict, config: TrainConfig) -> list[str]:
     return sorted(k for k in set(saved) | set(now) if k != "steps" and saved.get(k) != now.get(k))
 
 
+CHECKPOINT_SECONDS = 60.0
+"""Also checkpoint when this much wall time has passed since the last checkpoint (a kill in the first
+minutes of a tiny run, whose step interval is 250, then loses at most a minute). Resuming is exact, so
+when checkpoints happen does not change the result; that is why this is not part of the run's config."""
+
+
 def train(
-    config: TrainConfig, out: str | Path, progress: bool = True, stop_after: int | None = None
+    config: TrainConfig,
+    out: str | Path,
+    progress: bool = True,
+    stop_after: int | None = None,
+    checkpoint_seconds: float | None = CHECKPOINT_SECONDS,
 ) -> TrainResult:
     """Train (or resume) the run in folder ``out``.
 
@@ -85,6 +96,8 @@ def train(
         out: run folder; if it holds a ``last.pt`` of the same config, training resumes from it.
         progress: show a tqdm bar (main process only).
         stop_after: stop after this many steps of this invocation (simulates an interruption in tests).
+        checkpoint_seconds: also checkpoint after this much wall time since the last one (None: by steps
+            only, every ``config.checkpoint_every``).
     """
     t_start = time.perf_counter()
     d = init_distributed()
@@ -120,6 +133,8 @@ def train(
         history = list(ckpt["history"])
         start = int(ckpt["step"])
         set_rng_state(ckpt["rng"])
+        if d.is_main:
+            print(f"Resumed from step {start} of {config.steps} ({ckpt['path']})", file=sys.stderr)
     torch.manual_seed(config.seed * 7919 + d.rank + start)  # dropout streams differ per process / segment
     prov = ckpt["provenance"] if ckpt else provenance(config.seed, d.world_size)
     if d.is_main:
@@ -146,6 +161,7 @@ def train(
         interval_sum += torch.tensor(ckpt["log_interval"], dtype=torch.float64)
     elapsed = history[-1]["seconds"] if history else 0.0
     t_seg = time.perf_counter()
+    t_saved = t_seg
     model.train()
     for step in range(start, end):
         loss_sum = _train_step(net, opt, task, config, d, step)
@@ -166,13 +182,30 @@ def train(
                 with (run_dir / "loss.jsonl").open("a") as f:
                     f.write(dumps_strict(point) + "\n")
         bar.update(1)
-        if done % config.checkpoint_every == 0 or done == end:
+        if (
+            done % config.checkpoint_every == 0
+            or done == end
+            or _time_to_save(t_saved, checkpoint_seconds, d)
+        ):
+            t_saved = time.perf_counter()
             pending = all_reduce_sum(interval_sum, d)  # collective: every process takes part
             if d.is_main:
                 _save(run_dir, model, ema, opt, done, config, task, prov, history, pending)
     bar.close()
     barrier(d)
     return TrainResult(run_dir, end, history, start, time.perf_counter() - t_start)
+
+
+def _time_to_save(t_saved: float, seconds: float | None, d) -> bool:
+    """Whether ``seconds`` of wall time passed since the last checkpoint; under DDP every process takes
+    rank 0's answer (the checkpoint's all-reduce is a collective)."""
+    if seconds is None:
+        return False
+    due = time.perf_counter() - t_saved >= seconds
+    if not d.enabled:
+        return due
+    flag = torch.tensor([1.0 if (due and d.is_main) else 0.0], dtype=torch.float64)
+    return bool(all_reduce_sum(flag, d)[0] > 0)
 
 
 class _LossTerms(nn.Module):
