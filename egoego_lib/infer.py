@@ -21,6 +21,12 @@ A failing stage raises :class:`InferError` naming it (the command: ``error: <sta
 code 2); whatever earlier stages wrote stays (``head.npz`` survives a failed diffusion), and
 ``summary.json`` records the failure.
 
+A run writes into a fresh staging folder inside ``OUT`` (``.infer-staging-*``) and moves its files into
+``OUT`` at the end (also after a failure); the files of an earlier run that this run did not write
+(``body_sample2.npz`` of a 3-sample run, a stale ``side_by_side.mp4``) are removed, so ``OUT`` never mixes
+two videos. Only the file names :func:`owned` matches are touched; anything else in ``OUT`` is left.
+``summary.json`` goes last: with it, the folder is one complete run.
+
 Files in ``OUT`` (DESIGN.md's formats):
 
 * ``body.npz``: every sample: ``joints`` (N, T, 22, 3), ``rotations`` (N, T, 22, 3, 3) float32, z-up
@@ -38,7 +44,10 @@ Files in ``OUT`` (DESIGN.md's formats):
 from __future__ import annotations
 
 import contextlib
+import json as jsonlib
 import os
+import re
+import shutil
 import sys
 import tempfile
 import time
@@ -112,6 +121,9 @@ class InferOptions:
     """Seed of the diffusion sampler."""
     sampler_steps: int = 50
     """DDIM steps per 120-frame window (the paper: DDPM, 1000 steps; 50 DDIM is this package's default)."""
+    strict: bool = True
+    """Refuse the head track when SLAM failed and the video shows no motion (HeadNet would invent a walk);
+    False: keep it, marked ``"reliable": false`` in head.json and summary.json."""
     mapper: Literal["global", "incremental"] = "global"
     """SLAM (pycolmap) mapper: global (GLOMAP) or incremental."""
     threads: int = 2
@@ -136,7 +148,7 @@ class InferOptions:
         if self.samples < 1:
             raise ValueError(f"--samples must be >= 1, got {self.samples}")
         if self.sampler_steps < 1:
-            raise ValueError(f"sampler_steps must be >= 1, got {self.sampler_steps}")
+            raise ValueError(f"--steps must be >= 1, got {self.sampler_steps}")
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
         if self.max_video_height < 16:
@@ -154,6 +166,27 @@ ARTIFACTS: dict[str, str] = {
     "summary": "summary.json",
 }
 """File names in the output folder (plus ``body_sample<i>.npz`` per sample)."""
+STAGING_PREFIX = ".infer-staging-"
+_SAMPLE_FILE = re.compile(r"body_sample\d+(\.npz|\.bvh|\.glb|_poses\.npz|\.csv)")
+
+
+def owned(name: str) -> bool:
+    """Whether a file name in ``OUT`` is one that ``egoego infer`` writes (and may replace or remove)."""
+    return name in ARTIFACTS.values() or _SAMPLE_FILE.fullmatch(name) is not None
+
+
+def _publish(staging: Path, out: Path, report: InferReport) -> None:
+    """Move this run's files from ``staging`` into ``out`` and remove the files earlier runs left there
+    that this run did not write; ``report.files`` then point into ``out``."""
+    new = {p.name for p in staging.iterdir() if p.is_file() and owned(p.name)}
+    (out / ARTIFACTS["summary"]).unlink(missing_ok=True)  # written last: its presence marks a whole run
+    for name in sorted(new):
+        os.replace(staging / name, out / name)
+    for old in out.iterdir():
+        if old.is_file() and owned(old.name) and old.name not in new:
+            old.unlink()
+    report.files = {k: out / p.name for k, p in report.files.items()}
+    shutil.rmtree(staging, ignore_errors=True)
 
 
 @dataclass(eq=False)
@@ -360,13 +393,18 @@ def infer_video(
     out = Path(out)
     report = InferReport(out=out, facts={"samples": o.samples, "seed": o.seed, "options": asdict(o)})
     stage = _Stages(report, progress)
+    staging: Path | None = None
     try:
         with stage("output"):
             _check_writable(out)
+            for stale in out.glob(f"{STAGING_PREFIX}*"):
+                shutil.rmtree(stale, ignore_errors=True)  # an interrupted run's
+            staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
         runs = (gravitynet, headnet, diffusion)
-        _run(video, out, intrinsics, fov, o, models, runs, slam_cache, report, stage)
+        _run(video, staging, intrinsics, fov, o, models, runs, slam_cache, report, stage)
     finally:
-        if out.is_dir() and os.access(out, os.W_OK):
+        if staging is not None and staging.is_dir():
+            _publish(staging, out, report)
             report.files["summary"] = out / ARTIFACTS["summary"]
             write_json_atomic(report.files["summary"], report.summary())
     for msg in report.warnings:
@@ -419,8 +457,10 @@ def _run(
             slam_config=ColmapConfig(mapper=o.mapper, num_threads=o.threads),
             slam_cache_dir=slam_cache,
             features=feats,
+            strict=o.strict,
         )
         report.head = est
+        facts["head_reliable"] = est.reliable
         report.warnings += [w for w in est.warnings if w not in report.warnings]
         report.warnings += [
             str(w.message)
@@ -480,6 +520,7 @@ def infer_command(
     threads: int = 2,
     slam_cache: Path | None = None,
     export: tuple[ExportFormat, ...] = (),
+    strict: bool = True,
     progress: bool = True,
 ) -> int:
     """Full-body motion from any egocentric video (EgoEgo end to end: SLAM, GravityNet, HeadNet, diffusion).
@@ -521,11 +562,20 @@ def infer_command(
         threads: CPU threads for SLAM.
         slam_cache: Keep / reuse the SLAM result in this folder (one folder per video).
         export: Also write every sample as body_sample<i>.bvh / .glb / _poses.npz (amass) / .csv (`egoego export`).
+        strict: Refuse (exit 2) when SLAM fails and the video shows no motion (a static camera, a tiny or a
+            2-frame video), where HeadNet alone would invent a walk; --no-strict keeps that track, marked
+            "reliable": false in head.json and summary.json.
         progress: Show progress bars.
     """
     try:
         options = InferOptions(
-            samples=samples, seed=seed, sampler_steps=steps, mapper=mapper, threads=threads, export=export
+            samples=samples,
+            seed=seed,
+            sampler_steps=steps,
+            mapper=mapper,
+            threads=threads,
+            export=export,
+            strict=strict,
         )
     except ValueError as e:
         print(f"error: options: {e}", file=sys.stderr)
@@ -550,7 +600,7 @@ def infer_command(
             if cause is not None and not isinstance(cause, EXPECTED_ERRORS):
                 traceback.print_exception(cause, file=sys.stderr)
             print(f"error: {e.stage}: {e.message}", file=sys.stderr)
-            done = sorted(p.name for p in Path(out).glob("*") if p.is_file()) if Path(out).is_dir() else []
+            done = _files_of_this_run(Path(out))
             if done:
                 print(f"kept in {out}: {', '.join(done)}", file=sys.stderr)
             return 2
@@ -559,6 +609,15 @@ def infer_command(
             print(f"warning: {w.message}", file=sys.stderr)
     print(_digest(report))
     return 0
+
+
+def _files_of_this_run(out: Path) -> list[str]:
+    """The files the run that just ended wrote (its summary.json lists them; nothing older)."""
+    try:
+        files = jsonlib.loads((out / ARTIFACTS["summary"]).read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return sorted(Path(p).name for p in files.values() if (out / Path(p).name).is_file())
 
 
 def _digest(report: InferReport) -> str:

@@ -390,11 +390,20 @@ class HeadEstimate:
     """Ground-truth head poses (sequence folders), else None."""
     slam: SlamResult | None = None
     """The SLAM result the track was built from (camera poses, sparse points), None if SLAM failed."""
+    unreliable: str | None = None
+    """Why the track is not to be trusted (SLAM failed and the video shows no motion: HeadNet alone then
+    invents a walk); None for a usable track. Only set when ``estimate_head(strict=False)``."""
+
+    @property
+    def reliable(self) -> bool:
+        return self.unreliable is None
 
     def summary(self) -> dict[str, Any]:
         ev = self.evidence
         up = ev.up_slam
         return {
+            "reliable": self.reliable,
+            "unreliable_because": self.unreliable,
             "source": str(self.input.source),
             "kind": self.input.kind,
             "frames": ev.num_frames,
@@ -422,6 +431,41 @@ def resample_to_fps(inp: SlamInput, fps: float = FPS) -> tuple[SlamInput, str | 
     return replace(inp, frames=inp.frames[idx], fps=float(fps), T_world_cam=gt), note
 
 
+MIN_MOTION_FRAMES = 8
+"""Fewer frames than this (0.27 s at 30 fps) show HeadNet no motion to speak of."""
+MIN_MOTION_SIDE = 32
+"""Images smaller than this (pixels, the shorter side) carry no usable optical flow."""
+MIN_FRAME_CHANGE = 0.5
+"""Median mean absolute change between consecutive frames (grey levels of 255, on frames averaged down to
+at most 64 px, which averages sensor and compression noise away) below which the camera did not move."""
+
+
+class NoMotionError(SlamInputError):
+    """SLAM failed and the video shows no camera motion: a head track would be HeadNet's invention."""
+
+
+def no_motion_reason(frames: Array) -> str | None:
+    """Why the video shows HeadNet no motion (too few frames, too small, or no frame-to-frame change);
+    None when it does show some. Judged on the frames themselves, not on HeadNet's output (which always
+    predicts some walking)."""
+    T, H, W = frames.shape[:3]
+    if T < MIN_MOTION_FRAMES:
+        return f"it has only {T} frames (at least {MIN_MOTION_FRAMES} are needed to see motion)"
+    if min(H, W) < MIN_MOTION_SIDE:
+        return f"its {W}x{H} frames are too small for optical flow (at least {MIN_MOTION_SIDE} px a side)"
+    import cv2
+
+    s = min(1.0, 64 / max(H, W))
+    size = (max(2, round(W * s)), max(2, round(H * s)))
+    grey = np.stack(
+        [cv2.resize(f.mean(-1).astype(np.float32), size, interpolation=cv2.INTER_AREA) for f in frames]
+    )
+    change = float(np.median(np.abs(np.diff(grey, axis=0)).mean(axis=(1, 2))))
+    if change < MIN_FRAME_CHANGE:
+        return f"consecutive frames barely change (median {change:.2f} grey levels of 255): the camera did not move"
+    return None
+
+
 def estimate_head(
     source: str | Path | SlamInput,
     models: Stage1Models,
@@ -432,6 +476,7 @@ def estimate_head(
     slam_cache_dir: str | Path | None = None,
     features: Float[Array, "N D"] | None = None,
     options: Stage1Options | None = None,
+    strict: bool = False,
 ) -> HeadEstimate:
     """The head track of a video or sequence folder (or a loaded :class:`SlamInput`).
 
@@ -439,6 +484,10 @@ def estimate_head(
     video raise (:class:`SlamInputError`, :class:`IntrinsicsError`); black frames, SLAM failure or a
     partial SLAM track give a degraded track and a :class:`Stage1Warning` saying what was degraded.
     ``features``: precomputed flow features (else computed here); ``slam_cache_dir``: reuse SLAM results.
+
+    When SLAM fails and the video shows no motion (:func:`no_motion_reason`: a static camera, a tiny or a
+    two-frame video), HeadNet alone would invent a walk: ``strict`` raises :class:`NoMotionError`; otherwise
+    the estimate is marked (``unreliable``, ``summary()["reliable"] = False``) and a warning says so.
     """
     notes: list[str] = []
     inp = source if isinstance(source, SlamInput) else load_input(source, intrinsics, fov)
@@ -470,6 +519,7 @@ def estimate_head(
         else flow_features(inp.frames, inp.intrinsics.K, models.head.config.features)
     )
     slam: SlamResult | None
+    unreliable: str | None = None
     try:
         with warnings.catch_warnings(record=True) as slam_caught:
             warnings.simplefilter("always")
@@ -480,6 +530,16 @@ def estimate_head(
         if int(slam.valid.sum()) < 2:
             raise SlamError("fewer than 2 frames registered")
     except SlamError as e:
+        unreliable = no_motion_reason(inp.frames)
+        if unreliable is not None:
+            unreliable = f"SLAM failed ({e}) and the video shows no motion: {unreliable}"
+            if strict:
+                raise NoMotionError(
+                    f"{inp.source}: no head track: {unreliable}; HeadNet alone would invent one. Use a video in "
+                    f"which the camera moves (at least {MIN_MOTION_FRAMES} frames, {MIN_MOTION_SIDE}+ px), or "
+                    "pass --no-strict to get HeadNet's guess marked unreliable"
+                ) from None
+            notes.append(f"UNRELIABLE head track: {unreliable}; the motion below is HeadNet's invention")
         notes.append(
             f"SLAM failed ({e}): the head track is HeadNet alone (rotation integrated from a level start "
             "facing -y, translation = step lengths along the heading); gravity and path shape are guesses"
@@ -493,7 +553,7 @@ def estimate_head(
     track = _dead_reckoned(ev, rows.get("full"))
     for msg in ev.warnings:
         warnings.warn(msg, Stage1Warning, stacklevel=2)
-    return HeadEstimate(track, ev, rows, protocol, inp, ev.warnings, gt, slam)
+    return HeadEstimate(track, ev, rows, protocol, inp, ev.warnings, gt, slam, unreliable)
 
 
 # --- the command ------------------------------------------------------------------------------------------
@@ -510,6 +570,7 @@ def head_command(
     mapper: Literal["global", "incremental"] = "global",
     threads: int = 2,
     slam_cache: Path | None = None,
+    strict: bool = True,
 ) -> int:
     """Head pose from an egocentric video (EgoEgo stage 1): SLAM + GravityNet + HeadNet, the hybrid.
 
@@ -533,6 +594,9 @@ def head_command(
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.
         slam_cache: Keep / reuse the SLAM result in this folder.
+        strict: Refuse (exit 2) when SLAM fails and the video shows no motion (a static camera, a tiny or a
+            2-frame video): HeadNet alone would invent a walk. --no-strict writes it, marked
+            "reliable": false in OUT.json.
     """
     out = Path(out)
     if out.suffix != ".npz":
@@ -553,6 +617,7 @@ def head_command(
             ColmapConfig(mapper=mapper, num_threads=threads),
             slam_cache,
             options=Stage1Options(gravity_mode=gravity_mode, height_prior=height_prior),
+            strict=strict,
         )
     except (SlamInputError, IntrinsicsError, CheckpointError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -586,6 +651,7 @@ __all__ = [
     "ROW_NAMES",
     "HeadEstimate",
     "HeadTrack",
+    "NoMotionError",
     "Stage1Evidence",
     "Stage1Models",
     "Stage1Options",
@@ -598,6 +664,7 @@ __all__ = [
     "head_command",
     "hybrid_tracks",
     "level_prior_up",
+    "no_motion_reason",
     "oracle_yaw",
     "resample_to_fps",
     "xy_yaw",

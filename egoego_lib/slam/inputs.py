@@ -140,6 +140,8 @@ def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
 
     if not path.is_file():
         raise SlamInputError(f"{path}: no such video file")
+    if path.stat().st_size == 0:
+        raise SlamInputError(f"{path}: empty file (0 bytes), not a video: copy or record it again")
     try:
         gen = imageio_ffmpeg.read_frames(str(path))
         meta = gen.__next__()
@@ -147,10 +149,23 @@ def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
         frames = [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen]
     except (RuntimeError, OSError, StopIteration, KeyError, ValueError) as e:
         raise SlamInputError(
-            f"{path}: cannot read this video ({type(e).__name__}: {e}); is it a video file?"
+            f"{path}: not a readable video (ffmpeg: {_ffmpeg_reason(str(e))}): check that it is a video file "
+            "(.mp4, .mov, ...) and that it was copied completely"
         ) from None
     fps = float(meta.get("fps") or FPS)
     return (np.stack(frames) if frames else np.zeros((0, h, w, 3), np.uint8)), fps
+
+
+def _ffmpeg_reason(text: str) -> str:
+    """The line of an imageio-ffmpeg error that says what is wrong, without ffmpeg's version and build
+    banner or imageio's guesses about how the file got damaged."""
+    err = text.split("=== stderr ===", 1)[-1]
+    banner = ("ffmpeg version", "built with", "configuration:", "lib", "Input #", "Duration:", "Stream #")
+    lines = [ln.strip() for ln in err.splitlines() if ln.strip() and not ln.strip().startswith(banner)]
+    if lines:
+        last = lines[-1]
+        return last.split(": ", 1)[1] if last.startswith(("[", "/")) and ": " in last else last
+    return text.split("\n", 1)[0].split(". ", 1)[0] or "unknown error"
 
 
 def read_frames_folder(folder: Path) -> UInt8[Array, "T H W 3"]:

@@ -43,6 +43,15 @@ class Intrinsics:
             )
         if self.width < 2 or self.height < 2:
             raise IntrinsicsError(f"image size must be at least 2x2, got {self.width}x{self.height}")
+        # The image covers [-0.5, W - 0.5] x [-0.5, H - 0.5] (pixel centres at integers). A principal point
+        # outside it is a unit or order mistake (cx,cy given in another image size, or fx,fy,cx,cy swapped)
+        # that SLAM would only report later as a generic failure.
+        if not (-0.5 <= self.cx <= self.width - 0.5 and -0.5 <= self.cy <= self.height - 0.5):
+            raise IntrinsicsError(
+                f"principal point cx={self.cx:g}, cy={self.cy:g} is outside the {self.width}x{self.height} "
+                "image: pass --intrinsics fx,fy,cx,cy in pixels of this video (the centre is about "
+                f"{(self.width - 1) / 2:g},{(self.height - 1) / 2:g}), or --fov DEG"
+            )
 
     @property
     def K(self) -> Float[Array, "3 3"]:
