@@ -2,7 +2,9 @@
 
 It binds to a loopback address only (127.0.0.0/8 or ::1; anything else is refused before a socket is
 opened), serves only the ``rater/`` folder (never ``key.json``), answers ``GET api/status`` with the
-study id (the page uses it to know it may save), and accepts ``POST api/responses``: a response CSV
+study id (the page uses it to know it may save), answers only requests whose ``Host`` header names this
+server (the bound address or ``localhost``, with its port: a DNS-rebinding page, whose requests carry its
+own domain, gets 421), and accepts ``POST api/responses``: a response CSV
 of at most ``max_bytes``, from a page of this server (``Origin`` must be this server or absent), which
 is saved as ``responses/<rater>-<time>.csv`` after its header and rater ids are checked (the full
 validation is the analysis's: it reports any bad row by file and line).
@@ -61,7 +63,17 @@ class _Handler(SimpleHTTPRequestHandler):
         self.end_headers()
         self.wfile.write(body)
 
+    def _host_ok(self) -> bool:
+        """The request's Host header names this server; else answer 421 (DNS rebinding defence)."""
+        host = (self.headers.get("Host") or "").strip().lower()
+        if host in self.server.allowed_hosts:
+            return True
+        self._json(HTTPStatus.MISDIRECTED_REQUEST, {"error": f"host {host!r} is not this server."})
+        return False
+
     def do_GET(self) -> None:
+        if not self._host_ok():
+            return
         path = self.path.split("?", 1)[0]
         if path == "/api/status":
             key = self.server.key
@@ -75,12 +87,16 @@ class _Handler(SimpleHTTPRequestHandler):
         super().do_GET()
 
     def do_HEAD(self) -> None:
+        if not self._host_ok():
+            return
         if any(part.startswith(".") for part in self.path.split("?", 1)[0].split("/")):
             self.send_error(HTTPStatus.NOT_FOUND)
             return
         super().do_HEAD()
 
     def do_POST(self) -> None:
+        if not self._host_ok():
+            return
         if self.path.split("?", 1)[0] != "/api/responses":
             self._json(HTTPStatus.NOT_FOUND, {"error": "unknown endpoint"})
             return
@@ -137,6 +153,13 @@ class StudyServer(ThreadingHTTPServer):
     def origin(self) -> str:
         host, port = self.server_address[:2]
         return f"http://[{host}]:{port}" if ":" in str(host) else f"http://{host}:{port}"
+
+    @property
+    def allowed_hosts(self) -> frozenset[str]:
+        """``Host`` header values of requests meant for this server: its address or localhost, its port."""
+        host, port = self.server_address[:2]
+        literal = f"[{host}]" if ":" in str(host) else str(host)
+        return frozenset({f"{literal}:{port}", f"localhost:{port}"})
 
     @property
     def url(self) -> str:
