@@ -160,7 +160,7 @@ def make_plan(motions: Path, config: SynthConfig) -> Plan:
             raise SynthInputError(f"{path}: unknown scene file type; use one of {', '.join(SCENE_SUFFIXES)}")
         specs.append((f"file{k:03d}-{_safe(Path(path).stem)}", "file", config.seed, str(path)))
     if not specs:
-        raise SynthInputError("no scenes: give scenes > 0 or scene files")
+        raise SynthInputError("no scenes: give --scenes N (N > 0) or --scene-files")
     splits = scene_split(len(specs), config.seed, config.test_fraction)
     scenes = [
         SceneSpec(sid, kind, seed, path, split)
