@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import tempfile
+import zipfile
 from pathlib import Path
 
 EXIT_USER_ERROR = 2
@@ -47,11 +48,13 @@ def describe_os_error(e: OSError) -> str:
     return f"{where}: {what}: {fix}" if where else f"{what}: {fix}"
 
 
-def npz_problem(e: BaseException) -> str:
+def npz_problem(e: BaseException, path: str | Path | None = None) -> str:
     """What is wrong with a file ``np.load(..., allow_pickle=False)`` refused, in our words: numpy's own
-    message for a non-npz file advises ``allow_pickle=True``, which would run code from the file."""
+    message advises ``allow_pickle=True``, which would run code from the file."""
     text = str(e)
     if "allow_pickle" in text or "pickled" in text:
+        if path is not None and zipfile.is_zipfile(path):
+            return "it holds pickled (object) arrays, which are never loaded; save plain numeric arrays"
         return "not a NumPy .npz archive (nor .npy); pickled data is never loaded"
     if isinstance(e, EOFError) or "zip" in text.lower() or "truncated" in text.lower():
         return f"not a complete .npz archive ({text or type(e).__name__})"

@@ -52,7 +52,7 @@ def read_amass(path: str | Path) -> dict[str, np.ndarray | float]:
         raise
     except (OSError, ValueError, EOFError) as e:
         raise ClipError(
-            f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+            f"{path}: unreadable npz: {npz_problem(e, path)}: check the file (re-export it)"
         ) from None
     T = poses.shape[0] if poses.ndim == 2 else -1
     if poses.ndim != 2 or poses.shape[1] < 3 * NUM_JOINTS:

@@ -120,7 +120,7 @@ class MotionClip:
             raise
         except (OSError, ValueError, EOFError) as e:
             raise ClipError(
-                f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+                f"{path}: unreadable npz: {npz_problem(e, path)}: check the file (re-export it)"
             ) from None
         try:
             return cls(

@@ -264,7 +264,7 @@ def _import_npz(path: Path, name: str, source: str, options: ImportOptions):
             files = list(data.files)
     except (OSError, ValueError, EOFError) as e:
         raise ClipError(
-            f"{path}: unreadable: {npz_problem(e)}: check the file (re-export or re-import it)"
+            f"{path}: unreadable npz: {npz_problem(e, path)}: check the file (re-export it)"
         ) from None
     if is_amass(files):
         d = read_amass(path)

@@ -521,7 +521,7 @@ def infer_text_mp4(tmp, mp):
     return run("infer", tmp / "text.mp4", "--out", tmp / "out", "--fov", "70", "--no-progress"), nothing
 
 
-@case("6 wording", 2, r"junk\.npz: unreadable: not a NumPy \.npz archive .*pickled data is never loaded")
+@case("6 wording", 2, r"junk\.npz: unreadable npz: not a NumPy \.npz archive .*pickled data is never loaded")
 def import_garbage_npz(tmp, mp):
     (tmp / "junk.npz").write_bytes(b"\x80\x04 definitely not a zip" * 4)
     result = run("import", tmp / "junk.npz", "--out", tmp / "clips")

@@ -206,8 +206,9 @@ def test_cli_exits_nonzero_when_a_file_fails(tmp_path):
         capture_output=True,
         text=True,
     )
-    assert res.returncode == 1
-    assert "FAILED" in res.stderr and "bad.bvh" in res.stderr
+    assert res.returncode == 2  # nothing imported: a user error (1 when some files imported and some failed)
+    assert "FAILED" in res.stderr and "bad.bvh" in res.stderr and "error: nothing imported" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "o").exists()
 
 
 def test_rest_pose_head_height_matches_skeleton():

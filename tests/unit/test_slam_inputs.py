@@ -73,7 +73,7 @@ def test_a_video_needs_intrinsics_and_reads_with_them(tmp_path):
 def test_unreadable_short_and_missing_inputs_raise_clear_errors(tmp_path):
     bad = tmp_path / "bad.mp4"
     bad.write_bytes(b"not a video at all")
-    with pytest.raises(SlamInputError, match="cannot read this video"):
+    with pytest.raises(SlamInputError, match="not a readable video"):
         load_input(bad, fov=60.0)
     one = write_video(tmp_path / "one.mp4", textured(1))
     with pytest.raises(SlamInputError, match="at least 2 frames"):
