@@ -61,36 +61,38 @@ def npz_problem(e: BaseException, path: str | Path | None = None) -> str:
     return text or type(e).__name__
 
 
+def _probe(path: Path, folder: Path, option: str, fix: str) -> None:
+    """Raise :class:`UserError` (naming ``option`` and ``path``) unless a file can be created in ``folder``
+    (which may not exist yet): the test file goes into the nearest existing folder above it, and nothing
+    is left behind."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UserError(f"{option} {path}: cannot write here ({folder} is a file, not a folder)", fix)
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".egoego-write-test-"):
+            pass
+    except OSError as e:
+        raise UserError(f"{option} {path}: cannot write here ({e.strerror or e})", fix) from None
+
+
 def check_writable_file(path: str | Path, option: str = "--out") -> Path:
-    """Fail early (before a long run) when ``path`` cannot be written: its folder is created if missing;
-    raises :class:`UserError` naming the option."""
+    """Fail early (before a long run) when the file ``path`` cannot be written; creates nothing. Raises
+    :class:`UserError` naming the option."""
     path = Path(path)
     if path.is_dir():
         raise UserError(f"{option} {path}: is a folder", "give a file name")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.write-test-"):
-            pass
-    except OSError as e:
-        raise UserError(
-            f"{option} {path}: cannot write here ({e.strerror or e})", "choose another path"
-        ) from None
+    _probe(path, path.parent, option, "choose another path")
     return path
 
 
 def check_writable_dir(path: str | Path, option: str = "--out") -> Path:
-    """Fail early when the folder ``path`` cannot be created or written (:class:`UserError`)."""
+    """Fail early when the folder ``path`` cannot be created or written; creates nothing
+    (:class:`UserError`)."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise UserError(f"{option} {path}: is a file, not a folder", "choose a folder (or remove the file)")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
-            pass
-    except OSError as e:
-        raise UserError(
-            f"{option} {path}: cannot write here ({e.strerror or e})", "choose another folder"
-        ) from None
+    _probe(path, path, option, "choose another folder")
     return path
 
 

@@ -580,6 +580,9 @@ def infer_command(
     except ValueError as e:
         print(f"error: options: {e}", file=sys.stderr)
         return 2
+    if not Path(video).exists():
+        print(f"error: input: {video}: no such file or folder: check the path of the video", file=sys.stderr)
+        return 2
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

@@ -42,6 +42,7 @@ from typing import Any, Literal
 import numpy as np
 from tqdm.auto import tqdm
 
+from egoego_lib.errors import UserError
 from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -403,6 +404,11 @@ def evaluate_pipeline_command(
         )
         return 2
     folder = resolve(dataset) if dataset is not None else STAGE1_EVAL.ensure(progress=progress)
+    if not (folder / "manifest.jsonl").is_file():  # before the models (trained on first use)
+        raise UserError(
+            f"--dataset {folder}: not an ARES dataset (no manifest.jsonl)",
+            "give a folder written by egoego synth",
+        )
     models = PipelineModels.load(gravitynet, headnet, diffusion, posereg, kinpoly_of)
     config = PipelineEvalConfig(
         samples=samples, stage2=Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps)), seed=seed

@@ -26,6 +26,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from egoego_lib.conventions import HEAD, R_HEAD_CAM, UP
+from egoego_lib.errors import UserError
 from egoego_lib.eval.metrics import evaluate_head_track
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -391,6 +392,11 @@ def evaluate_stage1_command(
     if profile == "full" and (gravitynet is None or headnet is None):
         print("error: the full profile needs --gravitynet and --headnet run folders", file=sys.stderr)
         return 2
+    if not (folder / "manifest.jsonl").is_file():  # before the models (trained on first use)
+        raise UserError(
+            f"--dataset {folder}: not an ARES dataset (no manifest.jsonl)",
+            "give a folder written by egoego synth",
+        )
     models = default_models(gravitynet, headnet)
     metrics, _ = evaluate_stage1(
         folder,

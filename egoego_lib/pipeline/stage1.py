@@ -607,13 +607,14 @@ def head_command(
         return 2
     check_writable_file(out)  # before the (minutes of) SLAM, not after
     try:
+        inp = load_input(source, intrinsics, fov)  # the input's errors before (first-use training of) models
         models = default_models(gravitynet, headnet)
         est = estimate_head(
-            source,
+            inp,
             models,
             protocol,
-            intrinsics,
-            fov,
+            None,
+            None,
             ColmapConfig(mapper=mapper, num_threads=threads),
             slam_cache,
             options=Stage1Options(gravity_mode=gravity_mode, height_prior=height_prior),

@@ -92,6 +92,10 @@ def build_default_study(
         raise StudyError(
             f"the {profile} profile needs --data (study 2: native clips with a split; study 1: an ARES dataset)"
         )
+    if not resolve(data).exists():  # before any run is loaded (or trained on first use)
+        raise StudyError(
+            f"--data {data}: no such file or folder; give the clips (study 2) or the ARES dataset (study 1)"
+        )
     count, secs = examples or d.examples, seconds or d.seconds
     if study == 2:
         sources = study2_sources(profile, run_dirs, run_root, seed=seed)

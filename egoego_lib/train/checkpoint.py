@@ -98,7 +98,12 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # a truncated or foreign file: say so, with the path
-        raise CheckpointError(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from e
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        first = first.split(". ", 1)[0][:120]  # torch appends paragraphs of advice on weights_only
+        raise CheckpointError(
+            f"{path}: unreadable checkpoint ({type(e).__name__}: {first}): the file is damaged or not a "
+            "checkpoint; delete it to start the run again, or choose another --out"
+        ) from e
     if not isinstance(ckpt, dict) or ckpt.get("format") not in READ_FORMATS:
         raise CheckpointError(f"{path}: not an egoego_lib checkpoint (format {FORMAT!r} expected)")
     ckpt["path"] = str(path)

@@ -43,9 +43,9 @@ class Outcome:
 
     @property
     def message(self) -> str:
-        """The line a user reads first: the ``error:`` line, else the first ``FAILED:`` / warning line."""
+        """The line that says what went wrong: a file's ``FAILED:`` line, else the ``error:`` line."""
         lines = self.err.splitlines()
-        for prefix in ("error:", "Traceback", "FAILED:", "warning:", "Resumed"):
+        for prefix in ("FAILED:", "error:", "Traceback", "warning:", "Resumed"):
             hit = next((ln for ln in lines if ln.startswith(prefix)), None)
             if hit is not None:
                 return hit if prefix != "Traceback" else lines[-1]
@@ -234,6 +234,8 @@ def infer_reused_out_keeps_only_this_run(tmp, mp):
     from egoego_lib import infer as infer_mod
 
     out = tmp / "out"
+    (tmp / "a.mp4").write_bytes(b"")  # never decoded: the stand-in _run writes the files
+    (tmp / "b.mp4").write_bytes(b"")
     mp.setattr(infer_mod, "_run", _fake_run())
     first = run("infer", tmp / "a.mp4", "--out", out, "--samples", "3", "--no-progress")
     assert first.rc == 0 and "body_sample2.npz" in files(out), first.err
@@ -254,6 +256,8 @@ def infer_failed_run_lists_only_its_files(tmp, mp):
     from egoego_lib import infer as infer_mod
 
     out = tmp / "out"
+    (tmp / "a.mp4").write_bytes(b"")  # never decoded: the stand-in _run writes the files
+    (tmp / "b.mp4").write_bytes(b"")
     mp.setattr(infer_mod, "_run", _fake_run())
     assert run("infer", tmp / "a.mp4", "--out", out, "--samples", "3", "--no-progress").rc == 0
     mp.setattr(infer_mod, "_run", _fake_run(fail_at="diffusion"))
@@ -729,3 +733,75 @@ def catalogue() -> str:
 
 if __name__ == "__main__":
     sys.stdout.write(catalogue() + "\n")
+
+
+# --- every command, a missing input --------------------------------------------------------------
+WALK = {
+    "import": ["import", "{nope}/clip.bvh", "--out", "{tmp}/o"],
+    "synth": ["synth", "--motions", "{nope}", "--out", "{tmp}/o", "--no-progress"],
+    "slam": ["slam", "{nope}/v.mp4", "--out", "{tmp}/t.npz", "--fov", "70"],
+    "head": ["head", "{nope}/v.mp4", "--out", "{tmp}/h.npz", "--fov", "70"],
+    "body": ["body", "{nope}/head.npz", "--out", "{tmp}/b.npz", "--no-progress"],
+    "infer": ["infer", "{nope}/v.mp4", "--out", "{tmp}/o", "--fov", "70", "--no-progress"],
+    "export": ["export", "{nope}/clip.npz", "--to", "bvh", "--out", "{tmp}/c.bvh"],
+    "train": ["train", "gravitynet", "--out", "{tmp}/run", "--data", "{nope}", "--no-progress"],
+    "reproduce": ["reproduce", "--only", "{nope}"],
+    "evaluate-stage1": [
+        "evaluate",
+        "stage1",
+        "--dataset",
+        "{nope}",
+        "--out",
+        "{tmp}/m.json",
+        "--no-progress",
+    ],
+    "evaluate-stage2": [
+        "evaluate",
+        "stage2",
+        "--motions",
+        "{nope}",
+        "--run",
+        "default",
+        "--json",
+        "{tmp}/m.json",
+    ],
+    "evaluate-pipeline": [
+        "evaluate",
+        "pipeline",
+        "--dataset",
+        "{nope}",
+        "--json",
+        "{tmp}/m.json",
+        "--no-progress",
+    ],
+    "study-build": ["study", "build", "--out", "{tmp}/s", "--data", "{nope}"],
+    "study-analyze": [
+        "study",
+        "analyze",
+        "{nope}/a.csv",
+        "--json",
+        "{tmp}/r.json",
+        "--key",
+        "{nope}/key.json",
+    ],
+    "study-serve": ["study", "serve", "{nope}", "--port", "0"],
+    "study-simulate": ["study", "simulate", "{nope}", "--out", "{tmp}/r.csv"],
+}
+"""One bad argument per command: an input that does not exist (named ``nope``, so the message can be
+checked for it)."""
+
+
+@pytest.mark.parametrize("command", list(WALK))
+def test_every_command_names_a_missing_input_in_one_error_line(command, tmp_path, monkeypatch):
+    from egoego_lib.train import command as train_command
+    from egoego_lib.train import loop
+
+    monkeypatch.setattr(train_command, "cached_run", _too_late)  # no model is trained for a missing input
+    monkeypatch.setattr(loop, "train", _too_late)
+    nope = tmp_path / "nope"
+    result = run(*(a.format(nope=nope, tmp=tmp_path) for a in WALK[command]))
+    assert "Traceback" not in result.err, result.err
+    assert result.rc == 2, f"exit {result.rc}:\n{result.err}"
+    errors = [ln for ln in result.err.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "nope" in errors[0], result.err
+    assert not [p for p in tmp_path.iterdir() if p.name != "nope"], "something was written"
