@@ -12,7 +12,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -50,23 +50,34 @@ def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1, sort_
     return Path(path)
 
 
-def dumps_strict(data: Any, indent: int | None = None, sort_keys: bool = False) -> str:
+def dumps_strict(
+    data: Any,
+    indent: int | None = None,
+    sort_keys: bool = False,
+    fallback: Callable[[Any], Any] | None = None,
+) -> str:
     """``json.dumps`` for our records: numpy values and paths converted, non-finite floats as ``null``,
-    ``allow_nan=False`` so nothing non-standard can slip through."""
-    return json.dumps(json_safe(data), indent=indent, sort_keys=sort_keys, allow_nan=False)
+    ``allow_nan=False`` so nothing non-standard can slip through. ``fallback`` converts other objects
+    (e.g. ``str`` for a printed summary); without it they raise ``TypeError``."""
+    return json.dumps(json_safe(data, fallback), indent=indent, sort_keys=sort_keys, allow_nan=False)
 
 
-def json_safe(value: Any) -> Any:
+def json_safe(value: Any, fallback: Callable[[Any], Any] | None = None) -> Any:
     """``value`` with numpy scalars / arrays as lists, paths as strings, NaN and +-Inf as None."""
     if isinstance(value, dict):
-        return {k if isinstance(k, str) else str(k): json_safe(v) for k, v in value.items()}
+        return {k if isinstance(k, str) else str(k): json_safe(v, fallback) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
+        return [json_safe(v, fallback) for v in value]
     if isinstance(value, bool) or value is None or isinstance(value, (str, int)):
         return value
     if isinstance(value, float):
         return value if math.isfinite(value) else None
-    return json_safe(_json_default(value))
+    try:
+        return json_safe(_json_default(value), fallback)
+    except TypeError:
+        if fallback is None:
+            raise
+        return fallback(value)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -626,7 +626,7 @@ def head_command(
     est.track.trajectory().save(out)
     summary = est.summary() | {"trajectory": str(out)}
     write_json_atomic(out.with_suffix(".json"), summary)
-    print(dumps_strict(summary, indent=1))
+    print(dumps_strict(summary, indent=1, fallback=str))
     return 0
 
 

@@ -9,7 +9,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import numpy as np
 import tyro
 
 from egoego_lib.atomic import dumps_strict, write_json_atomic
@@ -186,11 +185,5 @@ def slam_command(
     elif plot is not None:
         print("note: --plot needs ground truth (a sequence folder); no plot written", file=sys.stderr)
     write_json_atomic(out.with_suffix(".json"), summary)
-    print(dumps_strict({k: v for k, v in summary.items() if k != "metrics"}, indent=1))
+    print(dumps_strict({k: v for k, v in summary.items() if k != "metrics"}, indent=1, fallback=str))
     return 0
-
-
-def _num(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    return str(v)
