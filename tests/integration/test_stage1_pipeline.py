@@ -162,6 +162,33 @@ def test_slam_failure_degrades_to_headnet_alone_with_a_warning(world, monkeypatc
     np.testing.assert_allclose(steps, est.evidence.step, atol=1e-9)  # dead reckoning on HeadNet's steps
 
 
+def test_slam_failure_on_a_video_without_motion_is_refused_or_marked(world, monkeypatch):
+    """A static camera: SLAM fails and HeadNet alone would invent a walk. strict refuses; otherwise the
+    estimate is marked unreliable, says so in a warning, and its summary is strict JSON."""
+    from egoego_lib.atomic import dumps_strict
+    from egoego_lib.pipeline.stage1 import NoMotionError
+    from egoego_lib.slam.inputs import load_input
+
+    _, dataset, rows, models = world
+    test = next(r for r in rows if r["split"] == "test")
+
+    def fail(*args, **kwargs):
+        raise SlamError("no initial image pair (simulated)")
+
+    monkeypatch.setattr(stage1_mod, "run_slam", fail)
+    inp = load_input(dataset / test["path"])
+    still = replace(inp, frames=np.repeat(inp.frames[:1], inp.num_frames, axis=0))
+    with pytest.raises(NoMotionError, match="no head track: SLAM failed .* consecutive frames barely change"):
+        estimate_head(still, models, strict=True)
+    with pytest.warns(Stage1Warning, match="UNRELIABLE head track"):
+        est = estimate_head(still, models, strict=False)
+    assert not est.reliable and est.summary()["reliable"] is False
+    parsed = json.loads(dumps_strict(est.summary()), parse_constant=lambda c: pytest.fail(f"bare {c}"))
+    assert parsed["scale_m_per_unit"] is None  # NaN without SLAM: null, not NaN
+    with pytest.warns(Stage1Warning, match="SLAM failed"):
+        assert estimate_head(inp, models, strict=True).reliable  # the moving original: HeadNet alone, kept
+
+
 def test_tables_and_relations_on_the_test_rooms(world):
     _, dataset, _, models = world
     metrics, results = evaluate_stage1(dataset, models, "test", progress=False)
