@@ -178,7 +178,9 @@ def test_slam_failure_on_a_video_without_motion_is_refused_or_marked(world, monk
     monkeypatch.setattr(stage1_mod, "run_slam", fail)
     inp = load_input(dataset / test["path"])
     still = replace(inp, frames=np.repeat(inp.frames[:1], inp.num_frames, axis=0))
-    with pytest.raises(NoMotionError, match="no head track: SLAM failed .* consecutive frames barely change"):
+    with pytest.raises(
+        NoMotionError, match=r"no head track: SLAM failed .* consecutive frames barely change"
+    ):
         estimate_head(still, models, strict=True)
     with pytest.warns(Stage1Warning, match="UNRELIABLE head track"):
         est = estimate_head(still, models, strict=False)
