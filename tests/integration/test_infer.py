@@ -10,6 +10,7 @@ import json
 import re
 import shutil
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,7 +195,7 @@ def test_errors_name_the_stage(runs, tmp_path, capsys):
     (tmp_path / "junk.mp4").write_bytes(b"this is not a video")
     assert infer_command(tmp_path / "junk.mp4", tmp_path / "b", fov=90.0, progress=False, **_runs(runs)) == 2
     err = capsys.readouterr().err
-    assert "error: input:" in err and "cannot read" in err
+    assert "error: input:" in err and "not a readable video" in err and "ffmpeg version" not in err
     write_video(tmp_path / "one.mp4", np.full((1, 64, 64, 3), 128, np.uint8))
     assert infer_command(tmp_path / "one.mp4", tmp_path / "c", fov=90.0, progress=False, **_runs(runs)) == 2
     assert "at least 2 frames" in capsys.readouterr().err
@@ -203,6 +204,22 @@ def test_errors_name_the_stage(runs, tmp_path, capsys):
     assert "error: output:" in capsys.readouterr().err
     assert infer_command(video, tmp_path / "d", fov=90.0, samples=0, progress=False) == 2
     assert "samples" in capsys.readouterr().err
+
+
+def test_a_reused_out_holds_only_the_new_run(inferred, runs, tmp_path, capsys):
+    """A 1-sample run into the folder of a 3-sample run with exports: the other samples and exports go,
+    a file infer does not own stays, and the listing is this run's."""
+    first, _ = inferred
+    out = tmp_path / "reused"
+    shutil.copytree(first, out)
+    (out / "notes.txt").write_text("mine")
+    assert infer_command(runs["video"], out, samples=1, fov=90.0, steps=2, progress=False, **_runs(runs)) == 0
+    capsys.readouterr()
+    names = {p.name for p in out.iterdir()}
+    assert names == {"notes.txt", "body_sample0.npz", *infer_mod.ARTIFACTS.values()}, names
+    summary = json.loads((out / "summary.json").read_text())
+    assert {Path(p).name for p in summary["files"].values()} == names - {"notes.txt"}
+    assert load_body_samples(out / "body.npz").samples.joints.shape[0] == 1
 
 
 def test_a_failed_diffusion_keeps_the_head_track(runs, tmp_path, monkeypatch, capsys):

@@ -164,7 +164,7 @@ def test_file_scene_and_command_function(motions, tmp_path):
         assert np.isfinite(f["flow"]).mean() > 0.99  # a closed room: every pixel has depth
 
 
-def test_bad_inputs_name_the_file(motions, tmp_path):
+def test_bad_inputs_name_the_file(motions, dataset, tmp_path):
     with pytest.raises(SynthInputError, match="nowhere"):
         synthesize(tmp_path / "nowhere", tmp_path / "o1", CONFIG, progress=False)
     (tmp_path / "empty").mkdir()
@@ -180,10 +180,13 @@ def test_bad_inputs_name_the_file(motions, tmp_path):
     procedural_walk(40).save(short / "tiny.npz")
     with pytest.raises(SynthInputError, match=r"tiny\.npz.*too short"):
         synthesize(short, tmp_path / "o4", CONFIG, progress=False)
-    report = synthesize(short, tmp_path / "o4", replace(CONFIG, skip_short=True), progress=False)
-    assert report.stats["rejects_by_reason"] == {"motion_too_short": 1}
+    with pytest.raises(SynthInputError, match=r"nothing to synthesize: all 1 motions were rejected"):
+        synthesize(short, tmp_path / "o4", replace(CONFIG, skip_short=True), progress=False)
+    assert not (tmp_path / "o4").exists()  # --skip-short rejecting everything writes no empty dataset
+    before = (dataset / "dataset.json").read_text()
     with pytest.raises(SynthInputError, match="different config_digest"):
-        synthesize(short, tmp_path / "o4", replace(CONFIG, skip_short=True, seed=9), progress=False)
+        synthesize(motions, dataset, replace(CONFIG, seed=9), progress=False)
+    assert (dataset / "dataset.json").read_text() == before
     with pytest.raises(SynthInputError, match=r"scene\.xyz.*not found"):
         synthesize(
             motions,
