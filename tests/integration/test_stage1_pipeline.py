@@ -135,7 +135,7 @@ def test_bad_videos_give_clear_errors(world, tmp_path, capsys):
     runs = {"gravitynet": root / "gravitynet", "headnet": root / "headnet", "fov": 90.0}
     (tmp_path / "junk.mp4").write_bytes(b"this is not a video")
     assert head_command(tmp_path / "junk.mp4", tmp_path / "o.npz", **runs) == 2
-    assert "cannot read" in capsys.readouterr().err
+    assert "not a readable video" in capsys.readouterr().err
     write_video(tmp_path / "one.mp4", np.full((1, 64, 64, 3), 128, np.uint8))
     assert head_command(tmp_path / "one.mp4", tmp_path / "o.npz", **runs) == 2
     assert "at least 2 frames" in capsys.readouterr().err
