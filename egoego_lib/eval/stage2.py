@@ -30,6 +30,7 @@ import numpy as np
 import tyro
 from tqdm.auto import tqdm
 
+from egoego_lib.conventions import HEAD
 from egoego_lib.eval.metrics import PAPER_METRICS, apd, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -337,6 +338,22 @@ if __name__ == "__main__":
 
 
 # --- sampler speed / accuracy ---------------------------------------------------------------------------
+def head_error_over_time(
+    run: LoadedRun,
+    clip: MotionClip,
+    options: Stage2Options | None = None,
+    samples: int = 1,
+    seed: int = 0,
+) -> np.ndarray:
+    """Per-frame distance (mm) between the predicted head joint and the ground-truth head it was given,
+    over the whole clip (sliding windows), averaged over ``samples`` draws: shape ``(T,)``."""
+    p, R = head_of(clip)
+    body = Stage2Predictor(run, options or Stage2Options()).predict(p, R, samples, seed=seed)
+    err = np.linalg.norm(body.joints[:, :, HEAD] - p[None], axis=-1).mean(0) * 1000.0
+    assert err.shape == (clip.num_frames,)
+    return err
+
+
 def sampler_label(sampler: SamplerConfig, timesteps: int = 1000) -> str:
     return f"DDPM-{timesteps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}"
 

@@ -213,6 +213,7 @@ def body_command(
     seed: int = 0,
     steps: int = 50,
     sampler: Literal["ddim", "ddpm"] = "ddim",
+    temperature: float | None = None,
     progress: bool = True,
 ) -> int:
     """Full-body motion from a head trajectory (EgoEgo's stage 2 alone), e.g. a head track from `egoego head`,
@@ -230,6 +231,8 @@ def body_command(
         seed: Sampler seed.
         steps: DDIM steps per 120-frame window (ddim).
         sampler: ddim or ddpm (all 1000 steps, the paper's).
+        temperature: Scale of the starting noise (0: the model's most likely body, 1: the release's
+            sampler); default 0.3 for head-relative runs, 1 for official ones.
         progress: Show progress while a missing tiny run trains.
     """
     import sys
@@ -241,7 +244,8 @@ def body_command(
         p, R = load_head_track(track)
         run_dir, _ = resolve_run(run, "diffusion", progress)
         predictor = Stage2Predictor(
-            load_run(run_dir), Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps))
+            load_run(run_dir),
+            Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps, temperature=temperature)),
         )
         body = predictor.predict(p, R, samples, seed)
     except (ValueError, OSError, CheckpointError) as e:
