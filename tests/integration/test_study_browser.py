@@ -113,7 +113,9 @@ def _check_rows(rows, key: StudyKey, rater: str, clicked: dict[str, str]) -> Non
 
 def test_rater_answers_every_question_from_file_and_exports_the_csv(browser_context, tmp_path):
     context, outside = browser_context
-    config = StudyConfig(study=1, attention_checks=2, min_watch_seconds=0.4, style=STYLE)
+    # 1.5 s: long enough that a loaded machine cannot let it pass between showing the question and the
+    # first check below (0.4 s did under a load of 6 on 2 cores).
+    config = StudyConfig(study=1, attention_checks=2, min_watch_seconds=1.5, style=STYLE)
     built = build_study(
         tmp_path / "study", ego_examples(tmp_path, 2, 20), toy_sources(), config, progress=False
     )

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import urllib.error
 import urllib.request
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +111,7 @@ def micro_runs(tmp_path_factory):
     runs = {}
     for kind in ("diffusion", "avatarposer", "kinpoly_head"):
         cfg = default_config(kind, "tiny")
-        cfg = with_overrides(cfg, data=type(cfg.data)(sources=(str(data),)), steps=3, batch_size=4)
+        cfg = with_overrides(cfg, data=replace(cfg.data, sources=(str(data),)), steps=3, batch_size=4)
         runs[kind] = train(cfg, root / kind, progress=False).run_dir
     return runs
 
