@@ -1,10 +1,14 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -140,15 +144,16 @@ print(
 #   scenes, and tests on hundreds of sequences. The tiny profile has 17 real clips (109 s), 13 of them for
 #   training, and 4 ARES test sequences in one procedural room, two of them a cartwheel and a get-up from
 #   the floor: the means are dominated by those two, and rankings between close numbers are noise. Table 3
-#   here is data_tiny's 4 held-out DeepMimic clips; one of them runs 13 m in 4 s while no training window
-#   covers more than about 3.6 m, and the official min-max normalization clamps the root beyond the
-#   training range, so every method's T_head on that clip is metres off (notebook 50 shows the clip). Stage 2
-#   is trained on data_tiny's training clips, whose motions ARES-tiny's test sequences reuse in an unseen
-#   room (recorded in the pipeline JSON's `_meta`); the video baselines never saw them.
-# * **Scale.** Tiny models (a 4-layer, d=128 denoiser; HeadNet, GravityNet and the baselines under 0.5 M
-#   parameters each) trained for minutes on 2 CPU cores; the paper's models train for days on a GPU. The
-#   tiny diffusion model does not follow the head as closely as the paper's (Table 5's EE w/ GT T_head),
-#   and DDIM-50 samples are jerkier than the release's DDPM-1000 (Accel).
+#   here is data_tiny's held-out DeepMimic clips; one of them (a run) is faster than any training window.
+#   The default head-relative stage 2 reproduces the given head exactly and cannot be clamped; in the
+#   release's `official` representation the min-max normalization clamps such a clip (notebook 50,
+#   section 3, shows the head error over time of both). Stage 2 is trained on data_tiny's training clips,
+#   whose motions ARES-tiny's test sequences reuse in an unseen room (recorded in the pipeline JSON's
+#   `_meta`); the video baselines never saw them.
+# * **Scale.** Tiny models (the `tiny` presets: notebook 50 lists the stage-2 models' sizes; HeadNet,
+#   GravityNet and the video baselines are under 0.5 M parameters each) trained for minutes on 2 CPU cores;
+#   the paper's models train for days on a GPU, and DDIM-50 samples differ from the release's DDPM-1000
+#   (notebook 50, section 5).
 # * **Body model.** One canonical SMPL-22 body with the public neutral mean shape, onto which CMU BVH and
 #   DeepMimic clips are retargeted (foot contacts are imperfect: FS of the ground truth itself is not zero).
 # * **SLAM.** pycolmap on clean renders gets rotations within a degree, so the paper's premise that
