@@ -95,9 +95,10 @@ def import_cmd(
 
 def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | None = None) -> int:
     """Run every notebook in order with papermill (parameters from configs/<profile>/); executed notebooks
-    and summary.<profile>.{md,json} (status, minutes, key figures, provenance per notebook) under
-    outputs/notebooks/, the five tables under outputs/tables/. Stops at the first failing notebook and
-    names it and its cell.
+    and summary.<profile>.{md,json} (status, minutes, images, key figures, provenance per notebook) under
+    outputs/notebooks/, the five tables under outputs/tables/, each notebook's figures (PNG, PDF) in its
+    out_dir, and a browsable offline report in outputs/report/index.html. Stops at the first failing
+    notebook and names it and its cell; a notebook missing a figure it declares is reported failed.
 
     Args:
         profile: tiny (minutes on 2 CPU cores) or full (your datasets, paper-size models).
@@ -111,6 +112,25 @@ def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | N
     return 0 if runs and all(r.status == "ok" for r in runs) else 1
 
 
+def report_cmd(profile: Literal["tiny", "full"] = "tiny", out: Path | None = None) -> int:
+    """Rebuild the offline HTML report (outputs/report/index.html) from the last `egoego reproduce` run's
+    outputs/notebooks/summary.<profile>.json, without running any notebook.
+
+    Args:
+        profile: whose summary to read.
+        out: report folder (default outputs/report).
+    """
+    from egoego_lib.paths import OUTPUTS
+    from egoego_lib.workbook.report import report_from_summary
+
+    summary = OUTPUTS / "notebooks" / f"summary.{profile}.json"
+    if not summary.exists():
+        print(f"{summary} not found: run `egoego reproduce --profile {profile}` first", file=sys.stderr)
+        return 1
+    print(report_from_summary(summary, out))
+    return 0
+
+
 COMMANDS: dict[str, Callable[..., object]] = {
     "import": import_cmd,
     "synth": synth_command,
@@ -121,6 +141,7 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "export": export_command,
     "train": train_command,
     "reproduce": reproduce_cmd,
+    "report": report_cmd,
 }
 GROUPS: dict[str, dict[str, Callable[..., object]]] = {
     "evaluate": {

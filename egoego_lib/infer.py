@@ -52,7 +52,6 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import torch
 import tyro
-from tqdm.auto import tqdm
 
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.conventions import FPS
@@ -67,6 +66,7 @@ from egoego_lib.pipeline.infer import (
 )
 from egoego_lib.pipeline.stage1 import HeadEstimate, Stage1Warning, estimate_head, resample_to_fps
 from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options
+from egoego_lib.progress import tqdm
 from egoego_lib.render.body_video import BodyViewConfig, render_body_frames
 from egoego_lib.render.io import VideoWriter
 from egoego_lib.slam.base import SlamInputError

@@ -1,8 +1,13 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - clip_animation
+#     - head_trajectories
+#     - glb_samples
 #   jupytext:
 #     cell_metadata_filter: tags,-all
-#     notebook_metadata_filter: kernelspec,jupytext
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -27,7 +32,7 @@
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import HTML, Image, Markdown, Video, display
+from IPython.display import HTML, Markdown, Video, display
 
 from egoego_lib.eval.metrics import PAPER_METRICS
 from egoego_lib.eval.report import explain_metrics, markdown_table
@@ -51,7 +56,7 @@ from egoego_lib.pipeline.infer import save_body_samples
 from egoego_lib.pipeline.registry import resolve_run
 from egoego_lib.train import load_run
 from egoego_lib.viz import animate_clips, plot_skeleton, plot_trajectories, skeleton_animation_html
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -66,6 +71,7 @@ diffusion_run = "default"  # stage-2 run for the export demo: "default" (shipped
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 
 # %% [markdown]
@@ -127,11 +133,12 @@ page = skeleton_animation_html(
     [clip, noisy], ["ground truth", "perturbed"], out / "skeletons.html", camera_path=clip.head_position
 )
 display(Video(str(video), embed=True, width=360))
-display(Image(filename=str(gif), width=240))
+figs.show_image(gif, "clip_animation")
 display(HTML(f"Interactive 3D view (self-contained, works offline): <code>{page}</code>"))
 fig = plot_trajectories(
     None, {"ground-truth head": clip.head_position, "perturbed head": noisy.head_position}
 )
+figs.show(fig, "head_trajectories")
 
 # %% [markdown]
 # ## 4. Every metric, explained
@@ -213,7 +220,7 @@ for i, glb in enumerate(r.path for r in sample_checks if r.format == "glb"):
     plot_skeleton(ax3, read_glb_joints(glb)[frame], color=f"C{i}", label=glb.name, set_limits=False)
 ax3.set_title(f"frame {frame}: samples read back from .glb")
 ax3.legend(fontsize=7)
-plt.show()
+figs.show(fig, "glb_samples")
 
 # %% [markdown]
 # Open the `.glb` files in any glTF viewer or in Blender (File > Import > glTF 2.0); import the `.bvh` in

@@ -1,8 +1,15 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - scene
+#     - penetration
+#     - ego_frames
+#     - ego_depth_flow
+#     - third_person
 #   jupytext:
 #     cell_metadata_filter: tags,-all
-#     notebook_metadata_filter: kernelspec,jupytext
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -48,7 +55,7 @@ from egoego_lib.synth import (
     make_plan,
 )
 from egoego_lib.synth.sequence import unit_rng
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -66,6 +73,7 @@ grid_frames = 12
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 config = SynthConfig(
     seed=seed,
     scenes=scenes,
@@ -109,7 +117,7 @@ ax[2].imshow(scene.mesh.atlas)
 ax[2].set_title(f"texture atlas: {scene.description['surfaces']} unique surfaces")
 for a in ax:
     a.axis("off")
-plt.show()
+figs.show(fig, "scene")
 assert scene.floor.area > 3.0
 
 # %% [markdown]
@@ -172,7 +180,7 @@ if placed_rejects:  # replay a rejected window's tries: the unit's own random st
     ax[1].set_title(f"rejected: {r['id']} ({len(tries)} tries, best keeps {max(t.cut.keep for t in tries)})")
     ax[1].set_xlabel("frame")
     assert max(t.cut.keep for t in tries) == r["kept_frames"]  # the replay reproduces the generator
-plt.show()
+figs.show(fig, "penetration")
 assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
 
 # %% [markdown]
@@ -188,11 +196,11 @@ longest = max(
 seq = load_sequence(dataset_dir / longest["path"])
 frames, depth = seq.frames(), seq.depth()
 pick = np.linspace(0, len(frames) - 1, grid_frames).astype(int)
-plt.figure(figsize=(15, 5.5))
+fig = plt.figure(figsize=(15, 5.5))
 plt.imshow(image_grid(frames[pick], cols=grid_frames // 2))
 plt.axis("off")
 plt.title(f"{seq.motion.name}: every {pick[1] - pick[0]}th frame of {len(frames)}")
-plt.show()
+figs.show(fig, "ego_frames", paper="Fig. 4 (ego view)")
 fig, ax = plt.subplots(1, 3, figsize=(14, 4))
 ax[0].imshow(frames[pick[3]])
 ax[1].imshow(depth[pick[3]], cmap="magma")
@@ -202,7 +210,7 @@ ax[2].imshow(np.linalg.norm(flow, axis=-1), cmap="viridis")
 ax[2].set_title("ground-truth flow to the next frame (px)")
 for a in ax:
     a.axis("off")
-plt.show()
+figs.show(fig, "ego_depth_flow")
 assert frames.shape == (seq.motion.num_frames, size, size, 3) and depth.min() > 0
 
 # %% [markdown]
@@ -223,7 +231,7 @@ for a, m in zip(ax[0], shown, strict=True):
     a.imshow(render_preview(room, s.motion, ego_camera=s.camera))
     a.set_title(f"{m['id']} ({m['split']})")
     a.axis("off")
-plt.show()
+figs.show(fig, "third_person", paper="Fig. 4 (third-person view)")
 
 # %% [markdown]
 # ## 6. Dataset statistics

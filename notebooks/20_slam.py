@@ -1,8 +1,13 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - slam_*
+#     - simulated_slam
+#     - dis_flow
 #   jupytext:
 #     cell_metadata_filter: tags,-all
-#     notebook_metadata_filter: kernelspec,jupytext
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -48,7 +53,7 @@ from egoego_lib.slam import (
     run_slam,
 )
 from egoego_lib.synth import SynthConfig, ensure_dataset, load_manifest, load_sequence, slam_cache_dir
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -70,6 +75,7 @@ flow_pairs = 30
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 data = (  # the shared dataset: made once (by notebook 10 or here), then reused
     resolve(dataset_dir)
     if dataset_dir
@@ -109,10 +115,9 @@ for m in rows:
 slam_seconds = sum(r.result.timings["total"] for r in runs.values())  # as measured (also when cached)
 first = runs[rows[0]["id"]]
 print({k: v for k, v in first.result.summary().items() if k != "segments"})
-plot_evaluation(
-    first.evaluation, title=rows[0]["id"], fig=plt.figure(figsize=(11, 4.2), layout="constrained")
-)
-plt.show()
+fig = plt.figure(figsize=(11, 4.2), layout="constrained")
+plot_evaluation(first.evaluation, title=rows[0]["id"], fig=fig)
+figs.show(fig, f"slam_{rows[0]['id']}")
 
 # %% [markdown]
 # ## 2. Trajectories of all test sequences vs ground truth
@@ -125,8 +130,9 @@ plt.show()
 for m in rows[1:]:
     ev = runs[m["id"]].evaluation
     if ev is not None:
-        plot_evaluation(ev, title=m["id"], fig=plt.figure(figsize=(11, 4.2), layout="constrained"))
-        plt.show()
+        fig = plt.figure(figsize=(11, 4.2), layout="constrained")
+        plot_evaluation(ev, title=m["id"], fig=fig)
+        figs.show(fig, f"slam_{m['id']}")
 
 # %% [markdown]
 # ## 3. ATE / RPE table
@@ -270,7 +276,7 @@ ax[0].set_title(f"{rows[0]['id']}: simulated vs real SLAM")
 ax[1].hist(np.log10(scales), bins=20)
 ax[1].set_xlabel("log10 gauge scale (SLAM units per metre)")
 ax[1].set_title(f"{sim_runs} simulated gauges")
-plt.show()
+figs.show(fig, "simulated_slam")
 assert sim_rows[0][1] < sim_rows[-1][1], "ATE must grow with the drift"
 
 # %% [markdown]
@@ -304,7 +310,7 @@ ax[2].legend(fontsize=8)
 ax[2].set_title(f"summaries: {summary.vectors().shape[1]} numbers per pair")
 for a in ax[:2]:
     a.axis("off")
-plt.show()
+figs.show(fig, "dis_flow")
 assert np.median(epe) < 1.0
 
 # %% [markdown]

@@ -1,9 +1,17 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - training_tracks
+#     - training_loss
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -35,7 +43,7 @@ from egoego_lib.paths import resolve
 from egoego_lib.synth import SynthConfig, ensure_dataset
 from egoego_lib.train import cached_run, load_run, resolve_config
 from egoego_lib.train.gravity_data import augmented_examples
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -54,6 +62,7 @@ max_sequences = 4  # real SLAM on the ARES test sequences (cached; notebook 20 r
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 config = resolve_config("gravitynet", profile, data=train_data or None, steps=train_steps, seed=seed)
 print(f"model: {config.model}")
@@ -81,7 +90,7 @@ ax.set_title("three augmented tracks and their up vectors (arrows)")
 ax2 = fig.add_subplot(1, 2, 2)
 ax2.hist(lengths, bins=20)
 ax2.set(xlabel="poses per track", title="crop lengths")
-plt.show()
+figs.show(fig, "training_tracks")
 
 # %% [markdown]
 # ## 2. Training
@@ -103,7 +112,7 @@ print(
 fig, ax = plt.subplots(figsize=(6, 3.2))
 ax.plot([h["step"] for h in hist], [h["loss"] for h in hist])
 ax.set(xlabel="optimiser step", ylabel="L1 of the up vector", yscale="log", title="GravityNet training loss")
-plt.show()
+figs.show(fig, "training_loss")
 assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "GravityNet did not learn"
 
 # %% [markdown]

@@ -1,9 +1,18 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - training_loss
+#     - angular_velocity
+#     - hybrid_tracks
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -45,7 +54,7 @@ from egoego_lib.pipeline.stage1 import ROW_NAMES
 from egoego_lib.synth import SynthConfig, ensure_dataset
 from egoego_lib.train import cached_run, load_run, resolve_config
 from egoego_lib.train.head_data import training_rows
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -63,6 +72,7 @@ gravity_mode = "first"  # GravityNet on the first 121 SLAM poses (official) or "
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 config = resolve_config("headnet", profile, data=train_data or None, steps=train_steps, seed=seed)
 dataset = ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
@@ -105,7 +115,7 @@ print(
 fig, ax = plt.subplots(figsize=(6, 3.2))
 ax.plot([h["step"] for h in hist], [h["loss"] for h in hist])
 ax.set(xlabel="optimiser step", ylabel="loss per frame pair", yscale="log", title="HeadNet training loss")
-plt.show()
+figs.show(fig, "training_loss")
 assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "HeadNet did not learn"
 
 # %% [markdown]
@@ -156,7 +166,7 @@ for row, style in (("slam", "C1-"), ("full", "C0-")):
     )
 ax[1].set(xlabel="time (s)", ylabel="deg", title="head rotation error (official protocol)")
 ax[1].legend()
-plt.show()
+figs.show(fig, "angular_velocity")
 
 # %% [markdown]
 # ## 4. The hybrid tracks
@@ -177,7 +187,7 @@ for ax, variant in zip(axes, ("official", "gt_free+yaw"), strict=True):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{variant}: {r0.id}")
     ax.legend(fontsize=8)
-plt.show()
+figs.show(fig, "hybrid_tracks")
 
 # %% [markdown]
 # ## 5. Table 4 and Table 2, both protocols

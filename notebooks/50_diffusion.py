@@ -1,10 +1,19 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - training_curves
+#     - samples
+#     - sampler_tradeoff
 #   jupytext:
+#     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -46,7 +55,7 @@ from egoego_lib.paths import resolve
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
 from egoego_lib.train import cached_run, load_run, load_training_data, resolve_config
 from egoego_lib.viz import plot_skeleton
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -65,6 +74,7 @@ seed = 0
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 KINDS = ("diffusion", "avatarposer", "kinpoly_head")
 configs = {
@@ -105,7 +115,7 @@ for k, run in loaded.items():
     )
 ax.set(xlabel="optimiser step", ylabel="training loss (L1)", yscale="log", title="Training curves")
 ax.legend()
-plt.show()
+figs.show(fig, "training_curves")
 
 # %% [markdown]
 # ## 3. Several bodies for one head trajectory
@@ -135,7 +145,7 @@ ax.plot(gt.joints[:, 7, 2], "k", lw=2, label="GT left ankle")
 ax.plot(body.joints[:, :, 7, 2].T, lw=1)
 ax.set(xlabel="frame", ylabel="height (m)", title="left-ankle height: GT and samples")
 ax.legend()
-plt.show()
+figs.show(fig, "samples", paper="Fig. 1 (c): several bodies for one head trajectory")
 
 # %% [markdown]
 # ## 4. Sampler speed against accuracy
@@ -156,7 +166,7 @@ ax.scatter([r["seconds_per_window"] for r in tradeoff], [r["MPJPE"] for r in tra
 for r in tradeoff:
     ax.annotate(r["sampler"], (r["seconds_per_window"], r["MPJPE"]))
 ax.set(xscale="log", xlabel="seconds per 120-frame window (1 sample)", ylabel="MPJPE (mm)")
-plt.show()
+figs.show(fig, "sampler_tradeoff")
 
 # %% [markdown]
 # ## 5. Table 3: ground-truth head -> body

@@ -1,10 +1,17 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - relations
 #   jupytext:
+#     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -46,7 +53,7 @@ from egoego_lib.eval.tables import (
     write_tables,
 )
 from egoego_lib.paths import resolve
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -60,6 +67,7 @@ samples = 1  # stage-2 draws per sequence in the end-to-end evaluation (numbers 
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 s1 = stage1_results(profile, stage1_json or None)
 s2 = stage2_results(profile, stage2_json or None)
@@ -123,8 +131,7 @@ ax[1].set(
 )
 ax[1].legend(fontsize=8)
 fig.tight_layout()
-fig.savefig(out / "relations.png", dpi=110)
-plt.show()
+figs.show(fig, "relations")
 print(relation_counts(summary))
 print(
     f"tables written to {resolve(tables_dir)}: "

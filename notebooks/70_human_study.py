@@ -1,10 +1,20 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - stills_study2
+#     - stills_study1
+#     - paper_chart
+#     - human_study_simulated
 #   jupytext:
+#     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -52,7 +62,7 @@ from egoego_lib.study import (
     summary_markdown,
     write_responses_csv,
 )
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -74,6 +84,7 @@ study1_examples = 4  # study 1 examples (the paper: 10; each shows 4 sources and
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 study_dir = out / "study2"
 labels = dict(SOURCE_LABELS)
 
@@ -126,7 +137,7 @@ print(f"built {key.study_id} in {built.seconds:.1f} s: {built.page}")
 
 # %%
 example = key.examples[0]
-display(source_stills(study_dir, key, example["example_id"]))
+figs.show(source_stills(study_dir, key, example["example_id"]), "stills_study2")
 metric_rows = [
     [labels[s], *(v if v is not None else float("nan") for v in m.values())]
     for s, m in example["metrics"].items()
@@ -164,7 +175,11 @@ built1 = build_default_study(
 key1 = built1.key
 assert not key1.stand_ins, "study 1 is built from the real video methods"
 print(f"built {key1.study_id} in {built1.seconds:.1f} s: {len(key1.questions)} questions, {built1.page}")
-display(source_stills(out / "study1", key1, key1.examples[0]["example_id"]))
+figs.show(
+    source_stills(out / "study1", key1, key1.examples[0]["example_id"]),
+    "stills_study1",
+    paper="Fig. 5 (qualitative comparison on an ego video)",
+)
 
 # %% [markdown]
 # ## 3. The questionnaire
@@ -248,10 +263,8 @@ print(
 # answers, with Wilson 95 % intervals.
 
 # %%
-display(paper_figure())
-fig = results_figure({1: result1, 2: result})
-fig.savefig(out / "human_study_SIMULATED.png", dpi=120)
-display(fig)
+figs.show(paper_figure(), "paper_chart", paper="Fig. 6 (the paper's percentages)")
+figs.show(results_figure({1: result1, 2: result}), "human_study_simulated", paper="Fig. 6 (SIMULATED raters)")
 print(PAPER_NOTE)
 
 # %% [markdown]

@@ -98,6 +98,7 @@ TIERS = {
     "conventions": 0,
     "paths": 0,
     "atomic": 0,
+    "progress": 0,
     "geometry": 1,
     "body": 2,
     "motion": 3,

@@ -40,7 +40,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
@@ -51,6 +50,7 @@ from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import Stage1Models, Stage1Options
 from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options, Stage2Predictor, head_of
 from egoego_lib.pipeline.video_baselines import StartPose, VideoBaselinePredictor
+from egoego_lib.progress import tqdm
 from egoego_lib.slam.base import SlamError
 from egoego_lib.slam.colmap import ColmapConfig
 from egoego_lib.synth.sequence import load_sequence

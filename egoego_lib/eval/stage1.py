@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from egoego_lib.conventions import HEAD, R_HEAD_CAM, UP
 from egoego_lib.eval.metrics import evaluate_head_track
@@ -44,6 +43,7 @@ from egoego_lib.pipeline.stage1 import (
     level_prior_up,
     yaw_aligned,
 )
+from egoego_lib.progress import tqdm
 from egoego_lib.render.camera import camera_poses, head_poses
 from egoego_lib.slam import SimulatedSlam, SimulatedSlamConfig, up_in_slam
 from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig

@@ -28,7 +28,6 @@ from typing import Literal
 
 import numpy as np
 import tyro
-from tqdm.auto import tqdm
 
 from egoego_lib.eval.metrics import PAPER_METRICS, apd, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
@@ -39,6 +38,7 @@ from egoego_lib.motion.importer import ImportOptions, import_sources
 from egoego_lib.motion.registry import clip_paths
 from egoego_lib.paths import OUTPUTS, REPO_ROOT
 from egoego_lib.pipeline.stage2 import Stage2Options, Stage2Predictor, head_of, window_starts
+from egoego_lib.progress import tqdm
 from egoego_lib.train.checkpoint import LoadedRun, load_run
 from egoego_lib.train.config import STAGE2_VELOCITY_WEIGHT, TrainConfig, default_config
 from egoego_lib.train.provenance import git_state

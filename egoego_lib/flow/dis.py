@@ -68,7 +68,7 @@ def iter_flow(
     frames: UInt8[Array, "T H W 3"], config: DisFlowConfig | None = None
 ) -> Iterator[Float[Array, "H W 2"]]:
     """Forward flow of each consecutive pair, one (H, W, 2) float32 array at a time (low memory)."""
-    from tqdm.auto import tqdm
+    from egoego_lib.progress import tqdm
 
     config = config or DisFlowConfig()
     dis = config.create()

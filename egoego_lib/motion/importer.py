@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from egoego_lib.atomic import write_json_atomic, write_jsonl_atomic
 from egoego_lib.body.skeleton import canonical_skeleton
@@ -43,6 +42,7 @@ from egoego_lib.motion.floor import (
 )
 from egoego_lib.motion.resample import resample_motion
 from egoego_lib.motion.retarget import SourceTrack, retarget
+from egoego_lib.progress import tqdm
 
 MOTION_SUFFIXES = (".bvh", ".amc", ".txt", ".json", ".npz")
 UNSPECIFIED_LICENCE = "unspecified"

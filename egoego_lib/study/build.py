@@ -22,10 +22,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from egoego_lib.eval.metrics import accel, foot_skating, mpjpe
 from egoego_lib.motion.clip import MotionClip
+from egoego_lib.progress import tqdm
 from egoego_lib.study.design import (
     ATTENTION_SOURCE,
     GROUND_TRUTH,

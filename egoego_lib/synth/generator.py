@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from egoego_lib.motion.clip import ClipError, MotionClip
+from egoego_lib.progress import tqdm
 from egoego_lib.render.gl import Renderer
 from egoego_lib.scene.placement import Placer
 from egoego_lib.synth.config import SynthConfig, UpAxis

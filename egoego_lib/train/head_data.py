@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor, nn
-from tqdm.auto import tqdm
 
 from egoego_lib.atomic import atomic_write
 from egoego_lib.conventions import HEAD
 from egoego_lib.geometry.rotations import matrix_to_axis_angle, matrix_to_quat, orthonormalize
 from egoego_lib.models import FlowFeatureConfig, HeadNetConfig, StepRandom, flow_features
 from egoego_lib.paths import resolve
+from egoego_lib.progress import tqdm
 from egoego_lib.synth.cache import overlaps, sequence_cache_dir
 from egoego_lib.synth.dataset import load_manifest
 from egoego_lib.synth.sequence import load_sequence

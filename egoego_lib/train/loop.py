@@ -24,10 +24,10 @@ from pathlib import Path
 import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
-from tqdm.auto import tqdm
 
 from egoego_lib.models import StepRandom, build_model, num_parameters
 from egoego_lib.paths import resolve
+from egoego_lib.progress import tqdm
 from egoego_lib.train.checkpoint import (
     FORMAT,
     LAST,

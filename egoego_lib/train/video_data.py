@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor, nn
-from tqdm.auto import tqdm
 
 from egoego_lib.models import KinpolyOFConfig, PoseRegConfig, StepRandom
 from egoego_lib.models.video_baselines import BODY_DIMS, VEL_DIMS, video_targets
+from egoego_lib.progress import tqdm
 from egoego_lib.synth.sequence import load_sequence
 from egoego_lib.train.config import HeadDataConfig
 from egoego_lib.train.data import batch_indices

@@ -32,9 +32,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3D, Line3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
-from tqdm.auto import tqdm
 
 from egoego_lib.conventions import HEAD, NUM_JOINTS, PELVIS, assert_shape
+from egoego_lib.progress import tqdm
 from egoego_lib.viz._clips import BONES, ClipLike, frame_of, resolve_clips, resolve_colors
 
 FLOOR_GRID_SPACING = 0.5

@@ -1,9 +1,9 @@
 """Running the workbook: every notebook in order with papermill, one parameter file per notebook and
-profile, executed copies and a summary under ``outputs/``; and the figures notebooks record.
+profile, executed copies and a summary under ``outputs/``, and the HTML report (:mod:`.report`).
 
-A notebook records its key figures with :func:`record_figures` into ``<out_dir>/figures.json``;
-the runner gives each notebook its own ``out_dir`` and collects those figures into the summary, and
-tests read them back with tolerances.
+A notebook records its key numbers with :func:`record_figures` into ``<out_dir>/figures.json`` and shows
+its figures with :class:`Figures` (:mod:`.figures`); the runner gives each notebook its own ``out_dir``,
+collects those numbers into the summary, and fails a notebook whose executed copy lacks a declared figure.
 """
 
 from __future__ import annotations
@@ -18,23 +18,21 @@ import yaml
 
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
+from egoego_lib.workbook.figures import (
+    Figures,
+    check_executed,
+    kernel_environment,
+    notebook_images,
+    read_figures,
+    record_figures,
+    stream_outputs,
+)
+
+__all__ = ["Figures", "notebook_list", "read_figures", "record_figures", "run_notebooks"]
 
 NOTEBOOKS = REPO_ROOT / "notebooks"
 CONFIGS = REPO_ROOT / "configs"
 Profile = Literal["tiny", "full"]
-
-
-def record_figures(out_dir: str | Path, **figures: Any) -> Path:
-    """Merge ``figures`` (JSON-serialisable) into ``<out_dir>/figures.json``; returns its path."""
-    path = resolve(out_dir) / "figures.json"
-    current = json.loads(path.read_text()) if path.exists() else {}
-    current.update(figures)
-    return write_json_atomic(path, current, sort_keys=True)
-
-
-def read_figures(out_dir: str | Path) -> dict[str, Any]:
-    path = resolve(out_dir) / "figures.json"
-    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def notebook_list() -> list[Path]:
@@ -62,6 +60,12 @@ class NotebookRun:
     output: str
     figures: dict[str, Any]
     error: str = ""
+    images: int = 0
+    """Image outputs in the executed copy."""
+    streams: int = 0
+    """Stream outputs (stdout/stderr chunks) in the executed copy: a handful, not one per bar redraw."""
+    out_dir: str = ""
+    """The notebook's out_dir (its figures, figures.json and viewers)."""
 
 
 def _provenance() -> dict[str, Any]:
@@ -80,13 +84,19 @@ def _key_figures(figures: dict[str, Any], limit: int = 6) -> str:
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
-    """The reproduction summary as a Markdown page: per notebook status, minutes, key figures."""
+    """The reproduction summary as a Markdown page: per notebook status, minutes, images, key figures."""
     from egoego_lib.eval.report import markdown_table
 
     table = markdown_table(
-        ("notebook", "status", "minutes", "key figures"),
+        ("notebook", "status", "minutes", "images", "key figures"),
         [
-            (r["notebook"], r["status"], f"{r['seconds'] / 60:.1f}", r["error"] or _key_figures(r["figures"]))
+            (
+                r["notebook"],
+                r["status"],
+                f"{r['seconds'] / 60:.1f}",
+                r.get("images", 0),
+                r["error"] or _key_figures(r["figures"]),
+            )
             for r in summary["notebooks"]
         ],
     )
@@ -96,15 +106,21 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         f"# Reproduction summary ({summary['profile']} profile)\n\n"
         f"git {p.get('git')} (dirty: {p.get('dirty')}), {total:.1f} minutes in all; "
         f"executed notebooks in {summary['executed']}, tables in outputs/tables/, per-notebook figures in "
-        "each notebook's out_dir (figures.json).\n\n" + table + "\n"
+        "each notebook's out_dir (figures/ and figures.json); browse it all in outputs/report/index.html.\n\n"
+        + table
+        + "\n"
     )
 
 
 def run_notebooks(
     profile: Profile = "tiny", only: list[str] | None = None, out_root: Path | None = None
 ) -> list[NotebookRun]:
-    """Execute notebooks in order; stops at the first failure and names the notebook and the cell."""
+    """Execute notebooks in order; stops at the first failure and names the notebook and the cell. A
+    notebook whose executed copy lacks a figure it declares is reported failed (the run goes on: its
+    artifacts are there). Writes the summary and the HTML report (``outputs/report/index.html``)."""
     import papermill  # heavy import, only needed here
+
+    from egoego_lib.workbook.report import write_report
 
     out_root = resolve(out_root or OUTPUTS / "notebooks")
     out_root.mkdir(parents=True, exist_ok=True)
@@ -118,22 +134,48 @@ def run_notebooks(
         t0 = time.perf_counter()
         print(f"[reproduce] {nb.name} ({profile}) ...", flush=True)
         try:
-            papermill.execute_notebook(
-                str(nb),
-                str(out_nb),
-                parameters=params,
-                kernel_name="python3",
-                cwd=str(REPO_ROOT),
-                progress_bar=False,
-            )
+            with kernel_environment():
+                papermill.execute_notebook(
+                    str(nb),
+                    str(out_nb),
+                    parameters=params,
+                    kernel_name="python3",
+                    cwd=str(REPO_ROOT),
+                    progress_bar=False,
+                )
         except papermill.PapermillExecutionError as e:
             err = f"{nb.name}: cell {e.exec_count} failed: {e.ename}: {e.evalue}"
-            runs.append(NotebookRun(nb.name, "failed", time.perf_counter() - t0, str(out_nb), {}, err))
+            runs.append(
+                NotebookRun(
+                    nb.name,
+                    "failed",
+                    time.perf_counter() - t0,
+                    str(out_nb),
+                    {},
+                    err,
+                    out_dir=params["out_dir"],
+                )
+            )
             break
+        executed = json.loads(out_nb.read_text())
+        missing = check_executed(out_nb)
         runs.append(
-            NotebookRun(nb.name, "ok", time.perf_counter() - t0, str(out_nb), read_figures(params["out_dir"]))
+            NotebookRun(
+                nb.name,
+                "failed" if missing else "ok",
+                time.perf_counter() - t0,
+                str(out_nb),
+                read_figures(params["out_dir"]),
+                "; ".join(missing),
+                images=len(notebook_images(executed)),
+                streams=stream_outputs(executed),
+                out_dir=params["out_dir"],
+            )
         )
-        print(f"[reproduce] {nb.name}: ok in {runs[-1].seconds:.1f} s", flush=True)
+        r = runs[-1]
+        print(
+            f"[reproduce] {nb.name}: {r.status} in {r.seconds:.1f} s, {r.images} images {r.error}", flush=True
+        )
     summary = {
         "profile": profile,
         "executed": str(out_root),
@@ -143,4 +185,5 @@ def run_notebooks(
     write_json_atomic(out_root / f"summary.{profile}.json", summary)
     (out_root / f"summary.{profile}.md").write_text(summary_markdown(summary))
     print(f"[reproduce] summary: {out_root / f'summary.{profile}.md'}", flush=True)
+    print(f"[reproduce] report: {write_report(summary)}", flush=True)
     return runs
