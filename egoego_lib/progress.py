@@ -64,9 +64,17 @@ class tqdm(_terminal_tqdm):
     """``tqdm.tqdm``, drawn as one in-place line when running in a notebook kernel (see the module)."""
 
     def __init__(self, iterable: Any = None, *args: Any, **kwargs: Any) -> None:
-        if kwargs.get("file") is None and in_notebook_kernel():
+        notebook = kwargs.get("file") is None and in_notebook_kernel()
+        if notebook:
             kwargs["file"] = DisplayLine()
             kwargs["dynamic_ncols"] = False
             kwargs.setdefault("ncols", 100)
             kwargs["mininterval"] = max(kwargs.get("mininterval", 0.0), NOTEBOOK_MININTERVAL_S)
         super().__init__(iterable, *args, **kwargs)
+        self.in_notebook = notebook
+
+    def close(self) -> None:
+        """In a notebook, draw the final state first (the throttled last redraw may be older)."""
+        if getattr(self, "in_notebook", False) and not self.disable:
+            self.refresh()
+        super().close()
