@@ -24,6 +24,7 @@ import io
 import json
 import os
 import re
+import shutil
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,20 +96,22 @@ class Figures:
         return png
 
     def show_image(self, path: str | Path, name: str, *, paper: str = "", caption: str = "") -> Path:
-        """Display an image file the notebook already wrote (a GIF animation, a rendered PNG) as a named
-        figure and list it in figures.json (it stays where it is)."""
+        """Display an image file the notebook wrote (a GIF animation, a rendered PNG) as a named figure,
+        copied to ``figures/<name>.<ext>`` and listed in figures.json. Returns the copy."""
         name, path = figure_name(name), resolve(path)
         fmt = path.suffix.lower().lstrip(".").replace("jpg", "jpeg")
         if f"image/{fmt}" not in IMAGE_MIMES[:3]:
             raise ValueError(f"{path}: show_image takes .png, .jpg or .gif files")
-        entry: dict[str, Any] = {
-            "png" if fmt == "png" else fmt: path.relative_to(resolve(self.out_dir)).as_posix()
-        }
+        self.folder.mkdir(parents=True, exist_ok=True)
+        copy = self.folder / f"{name}{path.suffix.lower()}"
+        if copy != path:
+            shutil.copyfile(path, copy)
+        entry: dict[str, Any] = {fmt: copy.relative_to(resolve(self.out_dir)).as_posix()}
         if paper:
             entry["paper"] = paper
         self._record(name, entry, caption)
-        _display(path.read_bytes(), fmt, name)
-        return path
+        _display(copy.read_bytes(), fmt, name)
+        return copy
 
     def _record(self, name: str, entry: dict[str, Any], caption: str) -> None:
         if caption:

@@ -97,8 +97,9 @@ def _figures_of(run: Mapping[str, Any], stem: str, report_dir: Path) -> str:
         return ""
     items = []
     for name, entry in images.items():
-        src = resolve(out_dir) / entry["png"]
-        if not src.exists():
+        file = entry.get("png") or entry.get("gif") or entry.get("jpeg")
+        src = resolve(out_dir) / file if file else None
+        if src is None or not src.exists():
             continue
         dest = report_dir / "figures" / stem
         dest.mkdir(parents=True, exist_ok=True)
