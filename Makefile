@@ -5,11 +5,15 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PROFILE ?= tiny
+# Agg for scripts and tests. Notebook kernels get matplotlib's inline backend instead (the runner,
+# notebooks/conftest.py for nbval, and `make lab` set it), and notebooks show figures with Figures.show,
+# which displays the PNG itself; a kernel that inherited Agg once drew nothing on plt.show().
 export MPLBACKEND := Agg
+KERNEL_MPLBACKEND := module://matplotlib_inline.backend_inline
 export PYTHONHASHSEED := 0
 LINT_PATHS := egoego_lib tests notebooks scripts $(wildcard bench)
 
-.PHONY: all venv reproduce test lint unit notebooks sync format data-tiny bench clean lab browser test-blender
+.PHONY: all venv reproduce report test lint unit notebooks sync format data-tiny bench clean lab browser test-blender
 
 all: test
 
@@ -21,9 +25,14 @@ $(STAMP): environment.txt pyproject.toml
 
 venv: $(STAMP)
 
-## Run every notebook in order on the tiny profile (executed copies + summary under outputs/notebooks).
+## Run every notebook in order on the tiny profile (executed copies + summary under outputs/notebooks,
+## figures in each notebook's out_dir, the offline HTML report in outputs/report/index.html).
 reproduce: $(STAMP)
 	$(VENV)/bin/egoego reproduce --profile $(PROFILE)
+
+## Rebuild outputs/report/ from the last reproduce run without running notebooks.
+report: $(STAMP)
+	$(VENV)/bin/egoego report --profile $(PROFILE)
 
 ## Lint, unit + integration tests, then every notebook under nbval.
 test: lint unit notebooks
@@ -63,7 +72,7 @@ bench: $(STAMP)
 	for b in $(wildcard bench/bench_*.py); do $(PY) $$b || exit 1; done
 
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --ip 127.0.0.1 notebooks/
+	MPLBACKEND=$(KERNEL_MPLBACKEND) $(VENV)/bin/jupyter lab --ip 127.0.0.1 notebooks/
 
 clean:
 	rm -rf outputs .pytest_cache .ruff_cache
