@@ -69,6 +69,13 @@ class Figures:
     dpi: int = 110
     """Resolution of the saved and displayed PNG."""
 
+    def __post_init__(self) -> None:
+        # figures.json lists the figures of this run: forget the previous run's list
+        figures = read_figures(self.out_dir)
+        if "images" in figures:
+            del figures["images"]
+            write_json_atomic(resolve(self.out_dir) / "figures.json", figures, sort_keys=True)
+
     @property
     def folder(self) -> Path:
         return resolve(self.out_dir) / "figures"

@@ -20,6 +20,7 @@ import pytest
 from egoego_lib.paths import REPO_ROOT
 from egoego_lib.workbook.figures import (
     FIGURE_KEY,
+    Figures,
     check_executed,
     declared_figures,
     figure_name,
@@ -28,6 +29,7 @@ from egoego_lib.workbook.figures import (
     missing_figures,
     notebook_images,
     read_figures,
+    record_figures,
     stream_outputs,
 )
 
@@ -104,6 +106,9 @@ def test_figures_are_saved_and_listed(executed):
     assert (out / "figures" / "line.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "figures" / "line.pdf").read_bytes()[:5] == b"%PDF-"
     assert (out / "figures" / "dots_b.png").stat().st_size > 1000
+    record_figures(out, sequences=3)
+    Figures(out)  # a new run starts a new list of images and keeps the numbers
+    assert read_figures(out) == {"sequences": 3}
 
 
 def test_progress_bars_leave_one_output_each(executed):
