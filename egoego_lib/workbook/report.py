@@ -6,8 +6,8 @@ Jupyter and no network (open ``index.html`` from disk, copy the folder anywhere)
 * ``notebooks/<NN_name>.html``: each executed notebook rendered by nbconvert (its ``basic`` template, which
   embeds images as data URIs and loads no script from a CDN) inside this module's own small page;
 * ``tables.html``: the five tables as notebook 60 wrote them (``outputs/tables/tables.md``);
-* ``viewers/``: copies of the self-contained HTML viewers the notebooks wrote (meshcat scenes, skeleton
-  animations), each a single file that works offline.
+* ``viewers/``: copies of the offline viewers the notebooks wrote (meshcat scenes and skeleton animations,
+  single files; the human study's questionnaire with its clips).
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ from egoego_lib.workbook import _key_figures
 REPORT_DIR = OUTPUTS / "report"
 TABLES_DIR = OUTPUTS / "tables"
 VIEWER_NAMES = ("skeletons.html", "scene.html")
-"""Files the notebooks write that are self-contained viewers (the study's questionnaire is not: it has its
-clips beside it, see notebook 70)."""
+"""Files the notebooks write that are self-contained single-file viewers (meshcat, skeleton animations)."""
+QUESTIONNAIRE = "rater"
+"""A human-study folder's questionnaire (``<study>/rater/index.html`` with its clips beside it)."""
 
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; padding: 0 1em;
@@ -118,14 +119,24 @@ def _figures_of(run: Mapping[str, Any], stem: str, report_dir: Path) -> str:
 
 
 def _copy_viewers(out_dirs: Iterable[Path], report_dir: Path) -> list[tuple[str, str]]:
+    """Copy the viewers into ``viewers/<notebook>/``: single-file pages, and questionnaire folders (the
+    page with its clips). Returns (link, label) pairs."""
     viewers = []
     for out_dir in out_dirs:
-        for name in VIEWER_NAMES:
-            for src in sorted(out_dir.rglob(name)) if out_dir.exists() else []:
-                rel = f"viewers/{out_dir.name}/{src.relative_to(out_dir).as_posix()}"
-                (report_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(src, report_dir / rel)
-                viewers.append((rel, f"{out_dir.name}: {src.relative_to(out_dir).as_posix()}"))
+        if not out_dir.exists():
+            continue
+        pages = [p for name in VIEWER_NAMES for p in sorted(out_dir.rglob(name))]
+        for src in pages + sorted(out_dir.rglob(f"{QUESTIONNAIRE}/index.html")):
+            rel = src.relative_to(out_dir)
+            dest = report_dir / "viewers" / out_dir.name / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            if src.parent.name == QUESTIONNAIRE and src.name == "index.html":
+                shutil.copytree(src.parent, dest.parent, dirs_exist_ok=True)
+                label = f"{out_dir.name}: {rel.as_posix()} (the study questionnaire, with its clips)"
+            else:
+                shutil.copy2(src, dest)
+                label = f"{out_dir.name}: {rel.as_posix()}"
+            viewers.append((dest.relative_to(report_dir).as_posix(), label))
     return viewers
 
 
@@ -174,7 +185,8 @@ def write_report(
     viewers = _copy_viewers(out_dirs, report_dir)
     if viewers:
         parts.append(
-            "<h2>Viewers</h2><p>Self-contained 3D pages (drag to orbit; they work offline).</p><ul>"
+            "<h2>Viewers</h2><p>Self-contained pages that work offline: 3D scenes (drag to orbit) and the "
+            "human-study questionnaire.</p><ul>"
             + "".join(f'<li><a href="{rel}">{html.escape(label)}</a></li>' for rel, label in viewers)
             + "</ul>"
         )

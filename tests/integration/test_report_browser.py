@@ -38,6 +38,13 @@ def report(tmp_path_factory) -> Path:
     source = synthetic_notebook(tmp / "99_tiny.ipynb", ["line", "dots_*", "clip_animation"], cells)
     execute(source, tmp / "99_tiny.tiny.ipynb", out)
     (out / "skeletons.html").write_text("<!DOCTYPE html><html><body><canvas id='c'></canvas></body></html>")
+    (out / "study2" / "rater" / "clips").mkdir(parents=True)
+    (out / "study2" / "rater" / "clips" / "c01.gif").write_bytes(
+        (out / "figures" / "clip_animation.gif").read_bytes()
+    )
+    (out / "study2" / "rater" / "index.html").write_text(
+        "<!DOCTYPE html><html><body><img src='clips/c01.gif'></body></html>"
+    )
     tables = tmp / "tables"
     tables.mkdir()
     (tables / "tables.md").write_text(
@@ -81,6 +88,7 @@ def test_report_pages_link_only_inside_the_report(report):
         "notebooks/99_tiny.html",
         "tables.html",
         "viewers/out/skeletons.html",
+        "viewers/out/study2/rater/index.html",
     }
     index = report.read_text()
     for text in ("abc1234", "98_failed.ipynb: cell 3 failed", "status-failed", 'href="tables.html"'):
