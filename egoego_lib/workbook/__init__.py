@@ -35,20 +35,20 @@ CONFIGS = REPO_ROOT / "configs"
 Profile = Literal["tiny", "full"]
 
 
-def notebook_list() -> list[Path]:
+def notebook_list(notebook_dir: Path = NOTEBOOKS) -> list[Path]:
     """The workbook's notebooks in reading order (``NN_name.ipynb``)."""
-    return sorted(p for p in NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))
+    return sorted(p for p in notebook_dir.glob("[0-9][0-9]_*.ipynb"))
 
 
-def notebook_parameters(notebook: Path, profile: Profile) -> dict[str, Any]:
+def notebook_parameters(notebook: Path, profile: Profile, outputs: Path = OUTPUTS) -> dict[str, Any]:
     """``configs/<profile>/<stem>.yaml`` (may be absent for tiny: the notebook defaults are the tiny
-    profile), plus the runner's ``profile`` and ``out_dir``."""
+    profile), plus the runner's ``profile`` and ``out_dir`` (``<outputs>/<profile>/<stem>``)."""
     cfg = CONFIGS / profile / f"{notebook.stem}.yaml"
     params = (yaml.safe_load(cfg.read_text()) or {}) if cfg.exists() else {}
     if profile == "full" and not cfg.exists():
         raise FileNotFoundError(f"{cfg}: the full profile needs a parameter file for {notebook.name}")
     params.setdefault("profile", profile)
-    params.setdefault("out_dir", str(OUTPUTS / profile / notebook.stem))
+    params.setdefault("out_dir", str(outputs / profile / notebook.stem))
     return params
 
 
@@ -113,23 +113,35 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 
 
 def run_notebooks(
-    profile: Profile = "tiny", only: list[str] | None = None, out_root: Path | None = None
+    profile: Profile = "tiny",
+    only: list[str] | None = None,
+    out_root: Path | None = None,
+    outputs: Path = OUTPUTS,
+    notebook_dir: Path = NOTEBOOKS,
 ) -> list[NotebookRun]:
     """Execute notebooks in order; stops at the first failure and names the notebook and the cell. A
     notebook whose executed copy lacks a figure it declares is reported failed (the run goes on: its
-    artifacts are there). Writes the summary and the HTML report (``outputs/report/index.html``)."""
+    artifacts are there). Writes the summary and the HTML report (``<outputs>/report/index.html``).
+
+    Args:
+        out_root: executed notebooks and the summary (default ``<outputs>/notebooks``).
+        outputs: root of every notebook's out_dir, the report and the tables read into it.
+        notebook_dir: where the notebooks are (tests run a synthetic workbook).
+    """
     import papermill  # heavy import, only needed here
 
     from egoego_lib.workbook.report import write_report
 
-    out_root = resolve(out_root or OUTPUTS / "notebooks")
+    out_root = resolve(out_root or outputs / "notebooks")
     out_root.mkdir(parents=True, exist_ok=True)
     runs: list[NotebookRun] = []
-    selected = [nb for nb in notebook_list() if not only or any(nb.stem.startswith(o) for o in only)]
+    selected = [
+        nb for nb in notebook_list(notebook_dir) if not only or any(nb.stem.startswith(o) for o in only)
+    ]
     if not selected:
-        raise FileNotFoundError(f"no notebooks match {only} in {NOTEBOOKS}")
+        raise FileNotFoundError(f"no notebooks match {only} in {notebook_dir}")
     for nb in selected:
-        params = notebook_parameters(nb, profile)
+        params = notebook_parameters(nb, profile, outputs)
         out_nb = out_root / f"{nb.stem}.{profile}.ipynb"
         t0 = time.perf_counter()
         print(f"[reproduce] {nb.name} ({profile}) ...", flush=True)
@@ -185,5 +197,6 @@ def run_notebooks(
     write_json_atomic(out_root / f"summary.{profile}.json", summary)
     (out_root / f"summary.{profile}.md").write_text(summary_markdown(summary))
     print(f"[reproduce] summary: {out_root / f'summary.{profile}.md'}", flush=True)
-    print(f"[reproduce] report: {write_report(summary)}", flush=True)
+    report = write_report(summary, outputs / "report", outputs / "tables")
+    print(f"[reproduce] report: {report}", flush=True)
     return runs

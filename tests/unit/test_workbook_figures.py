@@ -182,3 +182,27 @@ def test_nbval_hook_fails_a_notebook_without_its_figures(tmp_path):
     assert "FAILED nb.ipynb::figures" in out and "'curve' is declared but no image output" in out, out
     assert "'line' is declared" not in out and "shown: ['line']" in out, out
     assert proc.returncode == 1 and "1 failed, 4 passed" in out, out
+
+
+def test_runner_fails_a_notebook_without_its_figures_and_writes_the_report(tmp_path, monkeypatch):
+    """``egoego reproduce`` on a synthetic two-notebook workbook under MPLBACKEND=Agg: the notebook that
+    shows its figure is ok (1 image), the one whose figure never appears is failed and named; the summary
+    counts images and stream outputs, and the report is written."""
+    from egoego_lib.workbook import run_notebooks
+
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    nbs = tmp_path / "notebooks"
+    nbs.mkdir()
+    synthetic_notebook(nbs / "01_good.ipynb", ["line"], CELLS[:2])
+    synthetic_notebook(nbs / "02_bad.ipynb", ["line"], [CELLS[0], "fig = plt.figure()\nplt.plot([1, 0])"])
+    runs = run_notebooks("tiny", outputs=tmp_path / "outputs", notebook_dir=nbs)
+    # 02's open figure is drawn by the kernel's inline backend, but unnamed: not the declared "line"
+    assert [(r.notebook, r.status, r.images) for r in runs] == [
+        ("01_good.ipynb", "ok", 1),
+        ("02_bad.ipynb", "failed", 1),
+    ]
+    assert "02_bad.tiny.ipynb: figure 'line' is declared but no image output shows it" in runs[1].error
+    assert runs[0].streams == 0 and runs[0].figures["images"]["line"]["pdf"] == "figures/line.pdf"
+    index = (tmp_path / "outputs" / "report" / "index.html").read_text()
+    assert 'href="notebooks/01_good.html"' in index and "status-failed" in index
+    assert (tmp_path / "outputs" / "tiny" / "01_good" / "figures" / "line.png").exists()
