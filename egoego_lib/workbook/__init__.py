@@ -157,6 +157,7 @@ def run_notebooks(
                 )
         except papermill.PapermillExecutionError as e:
             err = f"{nb.name}: cell {e.exec_count} failed: {e.ename}: {e.evalue}"
+            executed = json.loads(out_nb.read_text()) if out_nb.exists() else {}
             runs.append(
                 NotebookRun(
                     nb.name,
@@ -165,6 +166,8 @@ def run_notebooks(
                     str(out_nb),
                     {},
                     err,
+                    images=len(notebook_images(executed)),
+                    streams=stream_outputs(executed),
                     out_dir=params["out_dir"],
                 )
             )
