@@ -1,9 +1,15 @@
 # ---
 # jupyter:
+#   egoego:
+#     figures:
+#     - training_curves
+#     - head_error
+#     - samples
+#     - sampler_tradeoff
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
-#     notebook_metadata_filter: kernelspec,jupytext
+#     notebook_metadata_filter: egoego,kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -57,7 +63,7 @@ from egoego_lib.paths import resolve
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
 from egoego_lib.train import cached_run, load_run, load_training_data, resolve_config
 from egoego_lib.viz import plot_skeleton
-from egoego_lib.workbook import record_figures
+from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
 profile = "tiny"
@@ -77,6 +83,7 @@ seed = 0
 
 # %%
 out = resolve(out_dir)
+figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 KINDS = ("diffusion", "avatarposer", "kinpoly_head")
 OFFICIAL = "diffusion_official"  # the same diffusion model in the release's representation
@@ -168,7 +175,7 @@ for k, run in loaded.items():
     )
 ax.set(xlabel="optimiser step", ylabel="training loss", yscale="log", title="Training curves")
 ax.legend()
-plt.show()
+figs.show(fig, "training_curves")
 size_rows = [
     [k, f"{num_parameters(r.model):,}", r.config.steps, r.config.batch_size, r.config.data.representation]
     for k, r in loaded.items()
@@ -199,7 +206,7 @@ ax.set(
     title=f"{long_clip.name}: {long_clip.num_frames / long_clip.fps:.1f} s, the head travels {travel:.1f} m",
 )
 ax.legend()
-plt.show()
+figs.show(fig, "head_error")
 assert head_err["diffusion"].max() < 1e-3, "the head-relative decoding reproduces the given head exactly"
 
 # %% [markdown]
@@ -229,7 +236,7 @@ ax.plot(gt.joints[:, 7, 2], "k", lw=2, label="GT left ankle")
 ax.plot(body.joints[:, :, 7, 2].T, lw=1)
 ax.set(xlabel="frame", ylabel="height (m)", title="left-ankle height: GT and samples")
 ax.legend()
-plt.show()
+figs.show(fig, "samples", paper="Fig. 1 (c): several bodies for one head trajectory")
 
 # %% [markdown]
 # ## 5. Sampler speed against accuracy
@@ -252,7 +259,7 @@ ax.scatter([r["seconds_per_window"] for r in tradeoff], [r["MPJPE"] for r in tra
 for r in tradeoff:
     ax.annotate(r["sampler"], (r["seconds_per_window"], r["MPJPE"]))
 ax.set(xscale="log", xlabel="seconds per 120-frame window (1 sample)", ylabel="MPJPE (mm)")
-plt.show()
+figs.show(fig, "sampler_tradeoff")
 
 # %% [markdown]
 # ## 6. Table 3: ground-truth head -> body

@@ -99,6 +99,7 @@ TIERS = {
     "paths": 0,
     "atomic": 0,
     "errors": 0,
+    "progress": 0,
     "geometry": 1,
     "body": 2,
     "motion": 3,

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from egoego_lib.atomic import dumps_strict
 from egoego_lib.motion.clip import ClipError, MotionClip
+from egoego_lib.progress import tqdm
 from egoego_lib.render.gl import Renderer
 from egoego_lib.scene.placement import Placer
 from egoego_lib.synth.config import SynthConfig, UpAxis
