@@ -11,9 +11,14 @@ from egoego_lib.motion.clip import MotionClip
 
 
 def evaluate_perturbed(clip: MotionClip, perturbation: Perturbation) -> dict[str, float]:
-    """All metrics of the perturbed clip against the clip itself."""
+    """All metrics of the perturbed clip against the clip itself. FS is taken against the clip's known floor
+    (z = 0; no perturbation moves it) so that a sweep shows the sliding alone: the release's floor estimate
+    on a prediction (what the benchmarks use) looks for static toes, which a drift removes, and then
+    jumps between clusters of toe heights."""
     pred = perturb(clip, perturbation)
-    return evaluate_motion(pred.joints, pred.rotations, clip.joints, clip.rotations, fps=clip.fps)
+    return evaluate_motion(
+        pred.joints, pred.rotations, clip.joints, clip.rotations, floor_height_pred=0.0, fps=clip.fps
+    )
 
 
 def sweep(clip: MotionClip, knob: str, values: Sequence[float], seed: int = 0) -> list[dict[str, float]]:
