@@ -59,8 +59,17 @@ sync: $(STAMP)
 data-tiny: $(STAMP)
 	$(PY) scripts/build_data_tiny.py
 
+## Every benchmark; fails when one misses a target. A benchmark whose inputs are not here (../shared data) exits 77
+## and is reported as skipped, with its reason. BENCH_ARGS=--no-fail to only report.
 bench: $(STAMP)
-	for b in $(wildcard bench/bench_*.py); do $(PY) $$b || exit 1; done
+	@failed=""; skipped=""; \
+	for b in $(wildcard bench/bench_*.py); do \
+	  echo "== $$b"; $(PY) $$b $(BENCH_ARGS); rc=$$?; \
+	  if [ $$rc -eq 77 ]; then skipped="$$skipped $$b"; elif [ $$rc -ne 0 ]; then failed="$$failed $$b"; fi; \
+	done; \
+	echo "skipped (inputs not here, see above):$${skipped:- none}"; \
+	echo "failed (missed a target or crashed):$${failed:- none}"; \
+	test -z "$$failed"
 
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab --ip 127.0.0.1 notebooks/

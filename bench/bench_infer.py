@@ -11,6 +11,8 @@ of ``egoego infer`` on it with the default tiny models.
 
     python bench/bench_infer.py
     python bench/bench_infer.py --samples 8 --keep outputs/bench/infer/run
+
+Exits 1 when the target is missed (``--no-fail`` to only report).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
 
 TARGET_S = 60.0
 
@@ -46,7 +50,7 @@ def make_video(args: argparse.Namespace, root: Path) -> Path:
     return path
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -59,6 +63,7 @@ def main() -> None:
     parser.add_argument(
         "--keep", type=Path, default=None, help="write the outputs here (default: a temp folder)"
     )
+    add_no_fail_flag(parser)
     args = parser.parse_args()
 
     from egoego_lib.infer import STAGES, InferOptions, infer_video
@@ -94,9 +99,7 @@ def main() -> None:
                 extra = "  (SLAM: " + ", ".join(f"{n} {s:.1f}" for n, s in slam.items()) + ")"
             print(f"  {STAGES[k]:<30} {v:7.2f} s{extra}")
         print(f"  {'total (stages)':<30} {report.seconds:7.2f} s")
-        print(
-            f"  {'wall (infer_video)':<30} {wall:7.2f} s   target <= {TARGET_S:.0f} s: {'MET' if wall <= TARGET_S else 'MISSED'}"
-        )
+        print(f"  {'wall (infer_video)':<30} {wall:7.2f} s")
         print(
             f"  SLAM registered {f['slam']['registered'] if f.get('slam') else 0}/{f['frames']} frames, {f['scene_points']} points in scene.html"
         )
@@ -107,7 +110,9 @@ def main() -> None:
         )
         if report.warnings:
             print(f"  {len(report.warnings)} warnings: " + " | ".join(w[:120] for w in report.warnings))
+    targets = [Target(wall <= TARGET_S, f"infer_video wall time {wall:.2f} s <= {TARGET_S:.0f} s")]
+    return finish(targets, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

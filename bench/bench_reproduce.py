@@ -7,7 +7,9 @@ The script clones the repository's committed HEAD into a temporary folder (nothi
 ``outputs/`` or ``.venv`` comes along), runs ``make reproduce`` there, and prints the wall time, the time of
 the environment install, and each notebook's time from the run's ``summary.tiny.json``.
 
-    python bench/bench_reproduce.py [--keep DIR]   # --keep: clone into DIR and leave it there
+    python bench/bench_reproduce.py [--keep DIR] [--no-fail]   # --keep: clone into DIR and leave it there
+
+Exits 1 when the target is missed or a notebook fails (``--no-fail``: only report the time).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
+
 TARGET_MINUTES = 20.0
 
 
@@ -28,6 +32,7 @@ def main() -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--keep", type=Path, default=None, help="clone here and keep it (must not exist)")
+    add_no_fail_flag(parser)
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
     tmp = None if args.keep else tempfile.TemporaryDirectory(prefix="egoego_reproduce_")
@@ -50,13 +55,17 @@ def main() -> int:
         summary = json.loads(summary_path.read_text())
         for nb in summary["notebooks"]:
             print(f"  {nb['notebook']:28s} {nb['status']:6s} {nb['seconds'] / 60:5.1f} min  {nb['error']}")
-    print(
-        f"environment: {t_env / 60:.1f} min; make reproduce in all: {total / 60:.1f} min "
-        f"(target <= {TARGET_MINUTES:.0f} min: {'MET' if total / 60 <= TARGET_MINUTES else 'MISSED'})"
-    )
+    print(f"environment: {t_env / 60:.1f} min; make reproduce in all: {total / 60:.1f} min")
     if tmp is not None:
         tmp.cleanup()
-    return run.returncode
+    targets = [
+        Target(run.returncode == 0, f"make reproduce exit status {run.returncode} (target 0)"),
+        Target(
+            total / 60 <= TARGET_MINUTES,
+            f"fresh clone to reproduced: {total / 60:.1f} min (target <= {TARGET_MINUTES:.0f} min)",
+        ),
+    ]
+    return finish(targets, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ T_head_cam``.
     python bench/bench_slam.py                       # defaults (global mapper, 2048 SIFT, overlap 10)
     python bench/bench_slam.py --mapper incremental --first-octave -1 --repeats 3
 
+Exits 1 when a target is missed (``--no-fail`` to only report).
+
 Timings are the best of ``--repeats`` runs (other processes on a shared machine only slow runs down).
 """
 
@@ -23,6 +25,8 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
+
+from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
 
 
 def render_clip(clip_name: str, start: int, frames: int, scene_seed: int, size: int, fov: float, seed: int):
@@ -62,7 +66,7 @@ def render_clip(clip_name: str, start: int, frames: int, scene_seed: int, size: 
     return rgb, T_world_cam, cam, what
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -79,6 +83,7 @@ def main() -> None:
     parser.add_argument("--overlap", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=1)
+    add_no_fail_flag(parser)
     args = parser.parse_args()
     os.environ.setdefault("LP_NUM_THREADS", "2")
 
@@ -136,12 +141,12 @@ def main() -> None:
         print(f"RPE delta {d:>2} frames: {100 * m.rpe_trans[d]:.2f} cm, {m.rpe_rot_deg[d]:.3f} deg")
     for w in caught:
         print(f"warning: {w}")
-    ok_time, ok_ate = wall <= 30.0, m.ate_percent <= 2.0
-    print(
-        f"targets: time <= 30 s: {'met' if ok_time else 'MISSED'} ({wall:.1f} s); "
-        f"ATE <= 2 % of path: {'met' if ok_ate else 'MISSED'} ({m.ate_percent:.2f} %)"
-    )
+    targets = [
+        Target(wall <= 30.0, f"wall time {wall:.1f} s <= 30 s"),
+        Target(m.ate_percent <= 2.0, f"ATE {m.ate_percent:.2f} % of the path <= 2 %"),
+    ]
+    return finish(targets, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -2,14 +2,14 @@
 
 Target (issue "Stage 1"): the paper's relations hold on ARES-tiny test,
 T_head(full) < T_head(SLAM+S) < T_head(SLAM) and O_head(full) < O_head(SLAM). The script prints the
-numbers and says for each relation and protocol whether it holds (it does not fail when one does not:
-the figures are what matters).
+numbers and says for each relation and protocol whether it holds; it exits 1 when one does not
+(``--no-fail`` to only report).
 
 ARES-tiny is built in the shared cache if missing (``egoego_lib.train.config.STAGE1_EVAL``); the tiny
 GravityNet and HeadNet runs come from the run cache (trained first if missing; that time is reported
 separately from the evaluation's).
 
-    python bench/bench_stage1.py [--json outputs/bench/stage1.json] [--gravity-mode first|average]
+    python bench/bench_stage1.py [--json outputs/bench/stage1.json] [--gravity-mode first|average] [--no-fail]
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import argparse
 import time
 from pathlib import Path
 
+from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(
@@ -25,6 +27,7 @@ def main() -> int:
     )
     parser.add_argument("--json", type=Path, default=Path("outputs/bench/stage1.json"))
     parser.add_argument("--gravity-mode", choices=("first", "average"), default="first")
+    add_no_fail_flag(parser)
     args = parser.parse_args()
 
     from egoego_lib.atomic import write_json_atomic
@@ -54,10 +57,13 @@ def main() -> int:
         f"gravity err GravityNet {d['gravity_err_deg']:.1f} deg vs level prior {d['level_prior_err_deg']:.1f} deg; "
         f"SLAM ATE {d['slam_ate_percent']:.2f} % of path, coverage {d['slam_coverage']:.3f}"
     )
-    held = sum(r["holds"] for rs in metrics["_relations"].values() for r in rs.values())
-    total = sum(len(rs) for rs in metrics["_relations"].values())
-    print(f"relations holding: {held}/{total}; metrics JSON: {resolve(args.json)}")
-    return 0
+    print(f"metrics JSON: {resolve(args.json)}")
+    targets = [
+        Target(r["holds"], f"{protocol}: {name} ({r['lhs']:.3f} vs {r['rhs']:.3f})")
+        for protocol, rs in metrics["_relations"].items()
+        for name, r in rs.items()
+    ]
+    return finish(targets, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

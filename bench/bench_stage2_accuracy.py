@@ -19,7 +19,7 @@ protocol) and from its learned start (``gt_free``); the drift check on a 60 s wa
   T_head <= 30 mm and O_head <= 0.05 from the GT head;
 - no drift: on a 60 s walk the per-frame error of the last 10 s within 10 % of the first 10 s.
 
-Exits 1 when a target is missed (``--no-fail`` to explore). About 1 h on 2 CPU cores the first time.
+Exits 1 when a target is missed (``--no-fail`` to explore); skipped (exit 77) without ``../shared/mocap``. About 1 h on 2 CPU cores the first time.
 """
 
 from __future__ import annotations
@@ -39,12 +39,14 @@ from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
     BENCH_RUNS,
     CORPUS,
+    CORPUS_SOURCES,
     TEST_SUBJECTS,
     Stage2EvalConfig,
     corpus_benchmark_config,
     ensure_corpus,
     evaluate_stage2,
 )
+from egoego_lib.eval.targets import Target, finish, skip_unless_present
 from egoego_lib.models import SamplerConfig, build_model, num_parameters
 from egoego_lib.motion import ImportOptions, import_file
 from egoego_lib.paths import OUTPUTS
@@ -126,27 +128,27 @@ def rows(results: dict, keys: list[str], facts: dict) -> list[list]:
     return out
 
 
-def verdicts(res: dict, drift: dict, suffix: str = "") -> list[tuple[bool, str]]:
+def verdicts(res: dict, drift: dict, suffix: str = "") -> list[Target]:
     d = res["diffusion" + suffix]
     base = {k: res[k + suffix] for k in ("avatarposer", "kinpoly_head")}
     best_mpjpe = min(v["MPJPE"] for v in base.values())
     best_fs = min(v["FS"] for v in base.values())
     checks = [
-        (
+        Target(
             d["MPJPE"] <= 0.9 * best_mpjpe,
-            f"MPJPE {d['MPJPE']:.1f} <= 0.9 x best baseline {best_mpjpe:.1f} = {0.9 * best_mpjpe:.1f}",
+            f"MPJPE{suffix} {d['MPJPE']:.1f} <= 0.9 x best baseline {best_mpjpe:.1f} = {0.9 * best_mpjpe:.1f}",
         ),
-        (
+        Target(
             d["FS"] <= 0.5 * best_fs,
-            f"FS {d['FS']:.2f} <= 0.5 x best baseline {best_fs:.2f} = {0.5 * best_fs:.2f}",
+            f"FS{suffix} {d['FS']:.2f} <= 0.5 x best baseline {best_fs:.2f} = {0.5 * best_fs:.2f}",
         ),
-        (d["T_head"] <= 30.0, f"T_head {d['T_head']:.1f} mm <= 30 mm"),
-        (d["O_head"] <= 0.05, f"O_head {d['O_head']:.3f} <= 0.05"),
+        Target(d["T_head"] <= 30.0, f"T_head{suffix} {d['T_head']:.1f} mm <= 30 mm"),
+        Target(d["O_head"] <= 0.05, f"O_head{suffix} {d['O_head']:.3f} <= 0.05"),
     ]
     if not suffix:
         a, b = drift["MPJPE_first10s"], drift["MPJPE_last10s"]
         checks.append(
-            (b <= 1.1 * a, f"60 s walk: last 10 s MPJPE {b:.1f} within 10 % of the first 10 s {a:.1f}")
+            Target(b <= 1.1 * a, f"60 s walk: last 10 s MPJPE {b:.1f} within 10 % of the first 10 s {a:.1f}")
         )
     return checks
 
@@ -175,6 +177,8 @@ def main(
 
     torch.set_num_threads(max(1, torch.get_num_threads()))
     t0 = time.perf_counter()
+    if not (CORPUS / "split.json").exists():
+        skip_unless_present(CORPUS_SOURCES, "the real-capture corpus (held-out CMU subjects) is not here")
     corpus = ensure_corpus()
     n_steps = train_steps or BENCH_STEPS
     runs = train_all("head_relative", n_steps)
@@ -264,10 +268,8 @@ def main(
         )
     )
     checks = verdicts(results, drift) + verdicts(results, drift, " [whole]")
-    print("\n" + "\n".join(f"{'MET ' if ok else 'MISS'}  {msg}" for ok, msg in checks))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s; metrics JSON: {json_out}")
-    if not no_fail and not all(ok for ok, _ in checks):
-        sys.exit(1)
+    sys.exit(finish(checks, no_fail=no_fail))
 
 
 def _test_clips(corpus: Path) -> list:

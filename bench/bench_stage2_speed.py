@@ -1,6 +1,6 @@
 """Stage 2 sampler speed and its accuracy cost: DDIM-k against the paper's ancestral DDPM-1000.
 
-    python bench/bench_stage2_speed.py [--samples 8]
+    python bench/bench_stage2_speed.py [--samples 8] [--no-fail]
 
 1. Seconds per 120-frame window, one sample, for the tiny preset (the accuracy benchmark's trained run) and
    the paper preset (~11 M parameters; untrained weights, timing does not depend on them), DDIM-50 and
@@ -11,11 +11,13 @@
    a noised prefix (RePaint-style), the default (the release + a 10-frame cross-fade) and independent
    windows; joint acceleration at the seams against elsewhere.
 Targets (issue): DDIM-50 within 3 % of DDPM-1000's MPJPE and >= 15x faster; tiny DDIM-50 <= 2 s per window.
+Exits 1 when a target is missed (``--no-fail`` to only report); skipped (exit 77) without ``../shared/mocap``.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import torch
@@ -24,12 +26,15 @@ import tyro
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
     BENCH_RUNS,
+    CORPUS,
+    CORPUS_SOURCES,
     corpus_benchmark_config,
     ensure_corpus,
     sampler_tradeoff,
     seam_report,
     window_seconds,
 )
+from egoego_lib.eval.targets import Target, finish, skip_unless_present
 from egoego_lib.models import SamplerConfig, build_model, model_preset
 from egoego_lib.motion import load_clips
 from egoego_lib.paths import OUTPUTS
@@ -50,11 +55,16 @@ def paper_preset_run(normalizer_from: LoadedRun) -> LoadedRun:
     return LoadedRun(model, cfg, normalizer_from.normalizer, 0, Path("untrained"), {}, [])
 
 
-def main(samples: int = 8, json_out: Path = OUTPUTS / "bench" / "stage2_speed.json") -> None:
+def main(
+    samples: int = 8, no_fail: bool = False, json_out: Path = OUTPUTS / "bench" / "stage2_speed.json"
+) -> None:
     """Args:
     samples: Draws per clip for the accuracy comparison.
+    no_fail: Exit 0 even when a target is missed.
     json_out: Where the numbers go.
     """
+    if not (CORPUS / "split.json").exists():
+        skip_unless_present(CORPUS_SOURCES, "the real-capture corpus (held-out CMU subjects) is not here")
     corpus = ensure_corpus()
     tiny = load_run(cached_run(corpus_benchmark_config("diffusion", corpus), BENCH_RUNS))
     paper = paper_preset_run(tiny)
@@ -90,20 +100,20 @@ def main(samples: int = 8, json_out: Path = OUTPUTS / "bench" / "stage2_speed.js
     by = {r["sampler"]: r for r in rows}
     rel = by["DDIM-50"]["MPJPE"] / by["DDPM-1000"]["MPJPE"] - 1
     speed = timing["tiny DDPM-1000"] / timing["tiny DDIM-50"]
-    print("\n## Targets\n")
-    verdict = "PASS" if rel <= 0.03 else "MISS"  # the target: DDIM-50 no more than 3 % worse than DDPM-1000
+    targets = [
+        Target(  # DDIM-50 no more than 3 % worse than DDPM-1000
+            rel <= 0.03,
+            f"DDIM-50 MPJPE {by['DDIM-50']['MPJPE']:.1f} vs DDPM-1000 {by['DDPM-1000']['MPJPE']:.1f} mm "
+            f"({100 * rel:+.1f} %; target: at most +3 %)",
+        ),
+        Target(speed >= 15, f"DDIM-50 is {speed:.1f}x faster than DDPM-1000 (tiny preset; target >= 15x)"),
+        Target(
+            timing["tiny DDIM-50"] <= 2,
+            f"tiny DDIM-50: {timing['tiny DDIM-50']:.2f} s per window (target <= 2 s)",
+        ),
+    ]
     print(
-        f"{verdict}  DDIM-50 MPJPE {by['DDIM-50']['MPJPE']:.1f} vs DDPM-1000 {by['DDPM-1000']['MPJPE']:.1f} mm "
-        f"({100 * rel:+.1f} %; target: at most +3 %)"
-    )
-    print(
-        f"{'PASS' if speed >= 15 else 'MISS'}  DDIM-50 is {speed:.1f}x faster than DDPM-1000 (tiny preset; target >= 15x)"
-    )
-    print(
-        f"{'PASS' if timing['tiny DDIM-50'] <= 2 else 'MISS'}  tiny DDIM-50: {timing['tiny DDIM-50']:.2f} s per window (target <= 2 s)"
-    )
-    print(
-        f"info  paper preset: DDIM-50 {timing['paper DDIM-50']:.2f} s, DDPM-1000 {timing['paper DDPM-1000']:.1f} s per window ({timing['paper DDPM-1000'] / timing['paper DDIM-50']:.1f}x)"
+        f"\ninfo  paper preset: DDIM-50 {timing['paper DDIM-50']:.2f} s, DDPM-1000 {timing['paper DDPM-1000']:.1f} s per window ({timing['paper DDPM-1000'] / timing['paper DDIM-50']:.1f}x)"
     )
 
     ddim_noised = SamplerConfig("ddim", 50, prefix="noised")
@@ -121,6 +131,7 @@ def main(samples: int = 8, json_out: Path = OUTPUTS / "bench" / "stage2_speed.js
     json_out.parent.mkdir(parents=True, exist_ok=True)
     doc = {"timing_s": timing, "tradeoff": rows, "seams": seams, "threads": torch.get_num_threads()}
     json_out.write_text(json.dumps(doc, indent=1) + "\n")
+    sys.exit(finish(targets, no_fail=no_fail))
 
 
 if __name__ == "__main__":

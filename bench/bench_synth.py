@@ -6,6 +6,8 @@ back) on 2 cores; one 150-frame sequence (placement + render + encode, all files
     python bench/bench_synth.py                     # LP_NUM_THREADS=2 (llvmpipe threads)
     python bench/bench_synth.py --threads 1         # one rasteriser thread (next to training)
 
+Exits 1 when a target is missed (``--no-fail`` to only report).
+
 ``--threads`` sets ``LP_NUM_THREADS`` before the OpenGL context exists (Mesa reads it then).
 Timings are the best of ``--repeats`` runs (other processes on a shared machine only slow runs down).
 """
@@ -18,8 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
 
-def main() -> None:
+
+def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -29,6 +33,7 @@ def main() -> None:
     parser.add_argument("--sequences", type=int, default=4, help="150-frame sequences timed end to end")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    add_no_fail_flag(parser)
     args = parser.parse_args()
     os.environ["LP_NUM_THREADS"] = str(args.threads)
 
@@ -124,7 +129,13 @@ def main() -> None:
     print(
         f"({n_seq} sequences x {args.repeats} repeats; frames/s is the best of {args.repeats} runs over {len(poses)} frames)"
     )
+    targets = [
+        Target(ok, f"{name}: {value:.3f} ({'>=' if 'frames/s' in name else '<='} {target:g})")
+        for name, value, target, ok in rows
+        if ok is not None
+    ]
+    return finish(targets, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
