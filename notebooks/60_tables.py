@@ -1,10 +1,14 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
 #     formats: ipynb,py:percent
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -43,6 +47,7 @@ from egoego_lib.eval.tables import (
     relation_counts,
     relations_markdown,
     render_table,
+    table_notes,
     write_tables,
 )
 from egoego_lib.paths import resolve
@@ -57,13 +62,14 @@ stage2_json = ""  # "": notebook 50's metrics.json (computed here if missing)
 pipeline_json = ""  # "": run `egoego evaluate pipeline` here on ARES-tiny's test split
 dataset_dir = ""  # ARES dataset of the end-to-end evaluation ("": ARES-tiny from the shared cache)
 samples = 1  # stage-2 draws per sequence in the end-to-end evaluation (numbers are single-sample means)
+on_stale = "error"  # a metrics JSON the current code, config or data would not give: "error" or "mark" (shown as STALE)
 
 # %%
 out = resolve(out_dir)
 out.mkdir(parents=True, exist_ok=True)
-s1 = stage1_results(profile, stage1_json or None)
-s2 = stage2_results(profile, stage2_json or None)
-pipe = pipeline_results(profile, pipeline_json or None, dataset_dir or None, samples)
+s1 = stage1_results(profile, stage1_json or None, on_stale=on_stale)
+s2 = stage2_results(profile, stage2_json or None, on_stale=on_stale)
+pipe = pipeline_results(profile, pipeline_json or None, dataset_dir or None, samples, on_stale=on_stale)
 sources = {"stage1": s1.metrics, "stage2": s2.metrics, "pipeline": pipe.metrics}
 for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pipeline (Tables 1, 5)", pipe)):
     meta = res.metrics.get("_meta", {})
@@ -72,9 +78,11 @@ for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pi
 # %% [markdown]
 # ## 1. The tables
 #
-# Each table: our number, then the paper's (its ARES column; AMASS for Table 3), per metric, and in the
-# last column how many of the paper's claims about that row hold on our numbers. Below each table, every
-# claim with both sides' numbers. Lower is better for every metric (O_head is unitless, T_head, MPJPE and FS
+# Each table: first the sequences it was computed on (and any dropped for every method, with the reason;
+# a **STALE INPUT** line if its metrics JSON no longer matches the code, config or data, which with
+# `on_stale="error"` stops the notebook above instead), then our number and the paper's (its ARES column;
+# AMASS for Table 3), per metric, and in the last column how many of the paper's claims about that row
+# hold on our numbers. Below each table, every claim with both sides' numbers. Lower is better for every metric (O_head is unitless, T_head, MPJPE and FS
 # are in mm, Accel in mm/frame²).
 
 # %%
@@ -82,6 +90,7 @@ for spec in TABLES.values():
     metrics = sources[spec.source]
     for protocol in available_protocols(spec, metrics):
         display(Markdown(f"### {spec.title} — `{protocol_label(protocol)}`"))
+        display(Markdown(table_notes(metrics)))  # STALE warning, the sequence set and what was dropped
         display(Markdown(render_table(spec, metrics, protocol)))
         display(Markdown(relations_markdown(check_relations(spec, metrics, protocol))))
 

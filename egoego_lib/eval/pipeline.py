@@ -42,6 +42,7 @@ from typing import Any, Literal
 import numpy as np
 from tqdm.auto import tqdm
 
+from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -246,12 +247,14 @@ def evaluate_pipeline(
         for r in results
     }
     out["_relations"] = relations(out)
-    out["_meta"] = _meta(dataset_dir, split, models, config, results, rows, skipped, profile)
+    out["_meta"] = _meta(dataset_dir, split, models, config, results, rows, skipped, profile, max_sequences)
     out["_meta"]["seconds"] = round(time.perf_counter() - t0, 1)
     return out
 
 
-def _meta(dataset_dir, split, models, config, results, rows, skipped, profile) -> dict[str, Any]:
+def _meta(
+    dataset_dir, split, models, config, results, rows, skipped, profile, max_sequences
+) -> dict[str, Any]:
     sampler = config.stage2.sampler
     runs = {
         kind: {
@@ -285,6 +288,11 @@ def _meta(dataset_dir, split, models, config, results, rows, skipped, profile) -
             "evaluate_motion (each motion's frame-0 head x, y zeroed), mean over draws, then over sequences"
         ),
         "stage2_trained_on_test_motions": seen,
+        "fingerprint": fingerprint(
+            {"config": config, "max_sequences": max_sequences},
+            [r.path for r in models.runs().values()],
+            {"kind": "ares", "path": str(resolve(dataset_dir)), "split": split},
+        ),
         "units": {
             "O_head": "unitless (Frobenius)",
             "T_head": "mm",

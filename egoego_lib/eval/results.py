@@ -4,6 +4,12 @@ The workbook runs in order, so notebook 60 normally reads what notebooks 40 (sta
 50 (stage 2: Table 3) wrote and runs the end-to-end evaluation (Tables 1 and 5) itself; run alone, it builds
 what is missing from the tiny profile's cached runs (trained on first use), as every notebook does. The
 ``full`` profile never trains here: give it the JSON files of your runs.
+
+A JSON that is read is checked against its ``_meta["fingerprint"]`` (:mod:`egoego_lib.eval.fingerprint`):
+when the code, the config (the runs the current tiny config trains) or the data differ from what produced
+it, reading raises :class:`StaleMetricsError` naming what changed and the command that rebuilds it, or,
+with ``on_stale="mark"``, returns it with :attr:`Results.stale` filled and ``_meta["stale"]`` set, which
+the tables print in their header and ``relations.json`` carries.
 """
 
 from __future__ import annotations
@@ -11,9 +17,25 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
+from egoego_lib.eval.fingerprint import stale_reasons
 from egoego_lib.paths import OUTPUTS, resolve
+
+OnStale = Literal["error", "mark"]
+REBUILD = {
+    "stage1": "egoego reproduce --only 40  (notebook 40 rewrites stage1_metrics.json)",
+    "stage2": "egoego reproduce --only 50  (notebook 50 rewrites metrics.json)",
+    "pipeline": "egoego evaluate pipeline ... --json <this file>  (or leave pipeline_json empty: notebook 60 recomputes it)",
+}
+"""The command that rebuilds each metrics JSON."""
+
+
+class StaleMetricsError(RuntimeError):
+    """A metrics JSON that the current code, config or data would not produce."""
+
+
+STAGE2_KINDS = ("diffusion", "avatarposer", "kinpoly_head")
 
 
 @dataclass(frozen=True)
@@ -23,10 +45,30 @@ class Results:
     metrics: dict[str, Any]
     origin: str
     """``read <path>`` or ``computed (...)``."""
+    stale: tuple[str, ...] = ()
+    """Why the JSON may not match the current code, config and data (``on_stale="mark"``); () if it does."""
 
 
-def _read(path: Path) -> Results:
-    return Results(json.loads(path.read_text()), f"read {path}")
+def _expected_runs(kinds: tuple[str, ...]) -> list[str]:
+    """The run folder names the tiny profile's current configs of ``kinds`` use (nothing is trained)."""
+    from egoego_lib.train.command import cached_run_dir
+    from egoego_lib.train.config import default_config
+
+    return [cached_run_dir(default_config(k, "tiny"))[0].name for k in kinds]  # type: ignore[arg-type]
+
+
+def _read(path: Path, what: str, on_stale: OnStale, expected_runs: list[str] | None) -> Results:
+    metrics = json.loads(path.read_text())
+    reasons = stale_reasons(metrics, expected_runs)
+    if reasons and on_stale == "error":
+        raise StaleMetricsError(
+            f"{path}: this {what} metrics JSON is stale: "
+            + "; ".join(reasons)
+            + f". Rebuild it: {REBUILD[what]} (or pass on_stale='mark' to show it marked as stale)"
+        )
+    if reasons:
+        metrics.setdefault("_meta", {})["stale"] = reasons
+    return Results(metrics, f"read {path}" + (" (STALE)" if reasons else ""), tuple(reasons))
 
 
 def _given_or_upstream(path: str | Path | None, upstream: Path | None = None) -> Path | None:
@@ -44,12 +86,15 @@ def _need_tiny(profile: str, what: str) -> None:
         raise FileNotFoundError(f"the {profile} profile does not train here: give the {what} metrics JSON")
 
 
-def stage1_results(profile: str = "tiny", path: str | Path | None = None, progress: bool = True) -> Results:
+def stage1_results(
+    profile: str = "tiny", path: str | Path | None = None, progress: bool = True, on_stale: OnStale = "error"
+) -> Results:
     """Tables 2 and 4: ``path``, else notebook 40's ``stage1_metrics.json``, else ``evaluate_stage1`` on
-    ARES-tiny's test split with the tiny runs."""
+    ARES-tiny's test split with the tiny runs. A JSON read is checked (module docstring)."""
     found = _given_or_upstream(path, OUTPUTS / profile / "40_headnet" / "stage1_metrics.json")
     if found:
-        return _read(found)
+        runs = _expected_runs(("gravitynet", "headnet")) if profile == "tiny" and not path else None
+        return _read(found, "stage1", on_stale, runs)
     _need_tiny(profile, "stage-1")
     from egoego_lib.eval.stage1 import evaluate_stage1
     from egoego_lib.pipeline.stage1 import default_models
@@ -60,20 +105,25 @@ def stage1_results(profile: str = "tiny", path: str | Path | None = None, progre
 
 
 def stage2_results(
-    profile: str = "tiny", path: str | Path | None = None, samples: int = 8, progress: bool = True
+    profile: str = "tiny",
+    path: str | Path | None = None,
+    samples: int = 8,
+    progress: bool = True,
+    on_stale: OnStale = "error",
 ) -> Results:
     """Table 3: ``path``, else notebook 50's ``metrics.json``, else ``evaluate_stage2`` on data_tiny's test
-    clips with the tiny runs (``samples`` draws: best-of-N as the oracle row)."""
+    clips with the tiny runs (``samples`` draws: best-of-N as the oracle row). A JSON read is checked."""
     found = _given_or_upstream(path, OUTPUTS / profile / "50_diffusion" / "metrics.json")
     if found:
-        return _read(found)
+        runs = STAGE2_KINDS if profile == "tiny" and not path else None
+        return _read(found, "stage2", on_stale, _expected_runs(runs) if runs else None)
     _need_tiny(profile, "stage-2")
     from egoego_lib.eval.stage2 import Stage2EvalConfig, evaluate_stage2
     from egoego_lib.paths import DATA_TINY
     from egoego_lib.train.command import cached_run
     from egoego_lib.train.config import default_config
 
-    runs = [cached_run(default_config(k, "tiny")) for k in ("diffusion", "avatarposer", "kinpoly_head")]
+    runs = [cached_run(default_config(k, "tiny")) for k in STAGE2_KINDS]
     metrics = evaluate_stage2(DATA_TINY, runs, Stage2EvalConfig(samples=samples), split="test")
     return Results(metrics, f"computed (evaluate_stage2, data_tiny test, tiny runs, {samples} samples)")
 
@@ -84,12 +134,13 @@ def pipeline_results(
     dataset: str | Path | None = None,
     samples: int = 1,
     progress: bool = True,
+    on_stale: OnStale = "error",
 ) -> Results:
     """Tables 1 and 5: ``path``, else ``evaluate_pipeline`` on ``dataset`` (default ARES-tiny) with the tiny
-    runs (seconds once SLAM and the runs are cached)."""
+    runs (seconds once SLAM and the runs are cached). A JSON read is checked (code and data)."""
     found = _given_or_upstream(path)
     if found:
-        return _read(found)
+        return _read(found, "pipeline", on_stale, None)
     _need_tiny(profile, "end-to-end (egoego evaluate pipeline)")
     from egoego_lib.eval.pipeline import PipelineEvalConfig, evaluate_pipeline
     from egoego_lib.train.config import STAGE1_EVAL
@@ -99,4 +150,4 @@ def pipeline_results(
     return Results(metrics, f"computed (evaluate_pipeline, {folder.name}, tiny runs, {samples} sample(s))")
 
 
-__all__ = ["Results", "pipeline_results", "stage1_results", "stage2_results"]
+__all__ = ["Results", "StaleMetricsError", "pipeline_results", "stage1_results", "stage2_results"]

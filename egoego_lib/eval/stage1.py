@@ -26,6 +26,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from egoego_lib.conventions import HEAD, R_HEAD_CAM, UP
+from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import evaluate_head_track
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -192,6 +193,16 @@ def evaluate_stage1(
         "headnet": str(models.headnet.path),
         "protocols": VARIANT_NAMES,
         "units": {"O_head": "unitless (Frobenius)", "T_head": "mm"},
+        "fingerprint": fingerprint(
+            {
+                "slam": slam_config,
+                "options": options or Stage1Options(),
+                "max_sequences": max_sequences,
+                "seed": seed,
+            },
+            [models.gravitynet.path, models.headnet.path],
+            {"kind": "ares", "path": str(resolve(dataset_dir)), "split": split},
+        ),
     }
     return out, results
 

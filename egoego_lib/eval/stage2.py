@@ -31,6 +31,7 @@ import tyro
 from tqdm.auto import tqdm
 
 from egoego_lib.conventions import HEAD
+from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import PAPER_METRICS, apd, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
@@ -38,7 +39,7 @@ from egoego_lib.models import ModelKind, SamplerConfig, model_preset
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.importer import ImportOptions, import_sources
 from egoego_lib.motion.registry import clip_paths
-from egoego_lib.paths import OUTPUTS, REPO_ROOT
+from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
 from egoego_lib.pipeline.stage2 import Stage2Options, Stage2Predictor, head_of, window_starts
 from egoego_lib.train.checkpoint import LoadedRun, load_run
 from egoego_lib.train.config import STAGE2_VELOCITY_WEIGHT, TrainConfig, default_config
@@ -259,6 +260,16 @@ def evaluate_stage2(
         },
         "runs": run_meta,
         "seconds": round(time.perf_counter() - t0, 2),
+        "fingerprint": fingerprint(
+            config,
+            [m["run"] for m in run_meta.values()],
+            {
+                "kind": "clips",
+                "path": str(resolve(motions)),
+                "split": split,
+                "clips": None if clips is None else sorted(clips),
+            },
+        ),
     }
     out["_per_clip"] = per_clip
     return out

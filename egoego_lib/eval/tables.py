@@ -403,6 +403,36 @@ def relations_markdown(checks: list[RelationCheck]) -> str:
     return markdown_table(("relation (paper's claim)", "paper", "ours", "verdict"), rows)
 
 
+def table_notes(metrics: Mapping[str, Any]) -> str:
+    """The lines printed above a table: a STALE warning when its metrics JSON no longer matches the code,
+    config or data (``_meta["stale"]``, set by :mod:`egoego_lib.eval.results`), and the sequence set it
+    was computed on with every sequence dropped and why (``_meta["sequences"]`` / ``["clips"]`` and
+    ``["dropped"]``)."""
+    meta = metrics.get("_meta") or {}
+    lines = []
+    if meta.get("stale"):
+        lines.append(
+            "**STALE INPUT: these numbers may not be what the current code, config and data give** ("
+            + "; ".join(meta["stale"])
+            + ")."
+        )
+    names = meta.get("sequences", meta.get("clips"))
+    if names is not None:
+        what = "sequences" if "sequences" in meta else "clips"
+        line = f"Computed on {len(names)} {what}: {', '.join(names)}."
+        dropped = meta.get("dropped") or {}
+        if dropped:
+            line += (
+                f" Dropped for every method ({len(dropped)}): "
+                + "; ".join(f"{k} ({v})" for k, v in dropped.items())
+                + "."
+            )
+        else:
+            line += " None dropped."
+        lines.append(line)
+    return "\n\n".join(lines)
+
+
 # --- all tables ------------------------------------------------------------------------------------------------
 def available_protocols(spec: TableSpec, metrics: Mapping[str, Any]) -> list[str]:
     """The protocols of ``spec`` that ``metrics`` has at least one row for."""
@@ -446,15 +476,23 @@ def write_tables(out_dir: str | Path, sources: Mapping[str, Mapping[str, Any] | 
             stem = f"{key}_{tag}"
             for fmt, ext in (("markdown", "md"), ("csv", "csv"), ("latex", "tex")):
                 text = render_table(spec, metrics, protocol, fmt)  # type: ignore[arg-type]
+                if fmt == "markdown" and table_notes(metrics):
+                    text = table_notes(metrics) + "\n\n" + text
                 write_text_atomic(out / f"{stem}.{ext}", text if text.endswith("\n") else text + "\n")
             checks = check_relations(spec, metrics, protocol)
+            meta = metrics.get("_meta") or {}
             summary[f"{key}/{protocol_label(protocol)}"] = {
                 "held": sum(bool(c.holds) for c in checks),
                 "total": len(checks),
                 "checks": [c.to_dict() for c in checks],
+                "stale": list(meta.get("stale") or []),
+                "sequences": list(meta.get("sequences", meta.get("clips")) or []),
+                "dropped": dict(meta.get("dropped") or {}),
             }
             page += [
                 f"## {spec.title} — {protocol_label(protocol)}\n",
+                table_notes(metrics),
+                "",
                 PAPER_NOTES.get(key, ""),
                 "",
                 render_table(spec, metrics, protocol),
@@ -487,5 +525,6 @@ __all__ = [
     "relations_markdown",
     "render_table",
     "table_cells",
+    "table_notes",
     "write_tables",
 ]
