@@ -170,8 +170,11 @@ print(
 
 # %%
 d1 = sources["stage1"]["_diagnostics"]
+seq_video, seq_head = (sources[k]["_meta"].get("sequences") for k in ("pipeline", "stage1"))
+assert seq_video == seq_head, f"Tables 1, 5 use sequences {seq_video}, Tables 2, 4 use {seq_head}: rerun both"
 facts = {
     "test sequences (Tables 1, 2, 4, 5)": len(sources["pipeline"]["_per_sequence"]),
+    "dropped for every method": sources["pipeline"]["_meta"].get("dropped") or "none",
     "stage-2 trained on the test motions": sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions"),
     "SLAM ATE, % of the path": round(d1["slam_ate_percent"], 2),
     "SLAM O_head (official)": round(sources["stage1"]["official/slam"]["O_head"], 3),

@@ -24,8 +24,9 @@ Frames: every method is scored on the frames of SLAM's main segment (where stage
 baselines predict the whole sequence and are cut to the same frames). Metrics: :func:`egoego_lib.eval.
 metrics.evaluate_motion` per sequence (official preprocessing: each motion's own frame-0 head x, y zeroed;
 O_head / T_head from the predicted body's head joint 15), the mean over the ``samples`` draws (single-sample
-numbers), then the mean over sequences. Sequences where SLAM fails are skipped and listed (the paper skips
-SLAM-failed sequences too).
+numbers), then the mean over sequences. The sequences are stage 1's (:func:`~egoego_lib.eval.stage1.
+sequence_set`): one where SLAM fails is dropped for every method of Tables 1, 2, 4 and 5 and listed with the
+reason in ``_meta["dropped"]`` (the paper skips SLAM-failed sequences too).
 
 Metrics JSON (DESIGN.md): ``{"<protocol>/<method>": {O_head, T_head, MPJPE, Accel, FS, ...}, ...,
 "gt_head/EgoEgo": {...}, "_per_sequence", "_stage1", "_relations", "_meta"}``.
@@ -46,7 +47,7 @@ from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
-from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, split_rows
+from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, sequence_set
 from egoego_lib.models import SamplerConfig
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import Stage1Models, Stage1Options
@@ -222,18 +223,12 @@ def evaluate_pipeline(
     the tiny-profile runs (trained on first use)."""
     t0 = time.perf_counter()
     models = models or PipelineModels.load()
-    rows = split_rows(dataset_dir, split, max_sequences)
-    if not rows:
-        raise ValueError(f"{dataset_dir}: no {split} sequences")
-    results: list[PipelineSequenceResult] = []
-    skipped: dict[str, str] = {}
-    for k, row in enumerate(tqdm(rows, desc="pipeline eval", disable=not progress, leave=False)):
-        try:
-            results.append(evaluate_pipeline_sequence(dataset_dir, row, models, config, config.seed + k))
-        except SlamError as e:
-            skipped[row["id"]] = f"SLAM failed: {e}"
-    if not results:
-        raise SlamError(f"{dataset_dir}: SLAM failed on every {split} sequence: {skipped}")
+    chosen = sequence_set(dataset_dir, split, max_sequences, config.slam)  # the same set as stage 1's
+    rows, skipped = chosen.rows, chosen.dropped
+    results = [
+        evaluate_pipeline_sequence(dataset_dir, row, models, config, config.seed + k)
+        for k, row in enumerate(tqdm(rows, desc="pipeline eval", disable=not progress, leave=False))
+    ]
     out: dict[str, Any] = {}
     for key in results[0].metrics:
         names = results[0].metrics[key]
@@ -276,7 +271,7 @@ def _meta(
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
         "sequences": [r.id for r in results],
-        "skipped": skipped,
+        "dropped": skipped,
         **git_state(),
         "seed": config.seed,
         "samples": config.samples,

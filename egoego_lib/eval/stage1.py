@@ -47,6 +47,7 @@ from egoego_lib.pipeline.stage1 import (
 )
 from egoego_lib.render.camera import camera_poses, head_poses
 from egoego_lib.slam import SimulatedSlam, SimulatedSlamConfig, up_in_slam
+from egoego_lib.slam.base import SlamError
 from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
 from egoego_lib.slam.command import SlamRun, run_slam
 from egoego_lib.synth.cache import slam_cache_dir
@@ -82,6 +83,55 @@ def sequence_slam(
             ColmapBackend(config or ColmapConfig()),
             cache_dir=slam_cache_dir(folder, row["id"]),
         )
+
+
+MIN_TRACK_FRAMES = 4
+"""Consecutive frames the metrics need (acceleration and jitter take finite differences)."""
+
+
+@dataclass(frozen=True)
+class SequenceSet:
+    """The one declared sequence set of Tables 1, 2, 4 and 5: every method of every table is scored on
+    ``rows``; a sequence in ``dropped`` is dropped for all of them, with the reason."""
+
+    rows: list[dict[str, Any]]
+    dropped: dict[str, str]
+    """Sequence id -> why (SLAM failed, or its main segment is too short)."""
+
+    @property
+    def ids(self) -> list[str]:
+        return [r["id"] for r in self.rows]
+
+
+def sequence_set(
+    dataset_dir: str | Path,
+    split: str = "test",
+    max_sequences: int | None = None,
+    slam_config: ColmapConfig | None = None,
+) -> SequenceSet:
+    """The split's sequences (:func:`split_rows`) minus those whose SLAM fails or whose main SLAM segment
+    has fewer than :data:`MIN_TRACK_FRAMES` frames (SLAM from the shared cache; run here if missing).
+    Stage 1 and the end-to-end evaluation both call this, so their tables cover the same sequences."""
+    rows = split_rows(dataset_dir, split, max_sequences)
+    if not rows:
+        raise ValueError(f"{dataset_dir}: no {split} sequences")
+    kept: list[dict[str, Any]] = []
+    dropped: dict[str, str] = {}
+    for row in rows:
+        try:
+            seg = sequence_slam(dataset_dir, row, slam_config).result.main_segment
+        except SlamError as e:
+            dropped[row["id"]] = f"SLAM failed: {e}"
+            continue
+        if seg.stop - seg.start < MIN_TRACK_FRAMES:
+            dropped[row["id"]] = (
+                f"SLAM's main segment has {seg.stop - seg.start} frames; the metrics need {MIN_TRACK_FRAMES}"
+            )
+            continue
+        kept.append(row)
+    if not kept:
+        raise SlamError(f"{dataset_dir}: no {split} sequence is usable: {dropped}")
+    return SequenceSet(kept, dropped)
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,9 +213,8 @@ def evaluate_stage1(
 ) -> tuple[dict[str, Any], list[SequenceResult]]:
     """Tables 2 and 4 on a split: the metrics JSON (DESIGN.md: ``{"<variant>/<row>": {O_head, T_head}, ...,
     "_diagnostics", "_per_sequence", "_relations", "_meta"}``) and the per-sequence results."""
-    rows = split_rows(dataset_dir, split, max_sequences)
-    if not rows:
-        raise ValueError(f"{dataset_dir}: no {split} sequences")
+    chosen = sequence_set(dataset_dir, split, max_sequences, slam_config)
+    rows = chosen.rows
     results = [
         evaluate_sequence(dataset_dir, r, models, slam_config, options)
         for r in tqdm(rows, desc="stage 1 eval", disable=not progress, leave=False)
@@ -187,6 +236,7 @@ def evaluate_stage1(
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
         "sequences": [r.id for r in results],
+        "dropped": chosen.dropped,
         **git_state(),
         "seed": seed,
         "gravitynet": str(models.gravitynet.path),

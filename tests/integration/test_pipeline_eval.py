@@ -114,7 +114,7 @@ def test_pipeline_json_has_every_method_protocol_and_relation(world, tmp_path, c
     assert {"profile", "data", "git", "seed", "runs", "protocols", "frames", "samples"} <= set(meta)
     assert set(meta["runs"]) == {"diffusion", "posereg", "kinpoly_of", "gravitynet", "headnet"}
     tests = [r for r in rows if r["split"] == "test"]
-    assert sorted(meta["sequences"]) == sorted(r["id"] for r in tests) and meta["skipped"] == {}
+    assert sorted(meta["sequences"]) == sorted(r["id"] for r in tests) and meta["dropped"] == {}
     for r in tests:  # scored on the frames SLAM covers
         assert m["_per_sequence"][r["id"]]["_frames"] == [UNREGISTERED, r["frames"]]
     assert set(m["_stage1"]) == {"official/full", "gt_free/full"}
