@@ -151,9 +151,11 @@ print(
 #   the floor: the means are dominated by those two, and rankings between close numbers are noise. Table 3
 #   here is data_tiny's 4 held-out DeepMimic clips; one of them runs 13 m in 4 s while no training window
 #   covers more than about 3.6 m, and the official min-max normalization clamps the root beyond the
-#   training range, so every method's T_head on that clip is metres off (notebook 50 shows the clip). Stage 2
-#   is trained on data_tiny's training clips, whose motions ARES-tiny's test sequences reuse in an unseen
-#   room (recorded in the pipeline JSON's `_meta`); the video baselines never saw them.
+#   training range, so every method's T_head on that clip is metres off (notebook 50 shows the clip). The stage-2
+#   model of Tables 1 and 5 never saw a test motion: ARES-tiny's test sequences reuse data_tiny clips
+#   in an unseen room, so that model is trained without those clips (`video_stage2_config`; the cell
+#   below lists the ones held out), as HeadNet, GravityNet and the video baselines are trained without
+#   their windows.
 # * **Scale.** Tiny models (a 4-layer, d=128 denoiser; HeadNet, GravityNet and the baselines under 0.5 M
 #   parameters each) trained for minutes on 2 CPU cores; the paper's models train for days on a GPU. The
 #   tiny diffusion model does not follow the head as closely as the paper's (Table 5's EE w/ GT T_head),
@@ -175,7 +177,11 @@ assert seq_video == seq_head, f"Tables 1, 5 use sequences {seq_video}, Tables 2,
 facts = {
     "test sequences (Tables 1, 2, 4, 5)": len(sources["pipeline"]["_per_sequence"]),
     "dropped for every method": sources["pipeline"]["_meta"].get("dropped") or "none",
-    "stage-2 trained on the test motions": sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions"),
+    "stage-2 (Tables 1, 5) trained on test motions": sources["pipeline"]["_meta"].get(
+        "stage2_trained_on_test_motions"
+    )
+    or "none",
+    "clips held out of that stage-2 model": sources["pipeline"]["_meta"]["runs"]["diffusion"].get("held_out"),
     "SLAM ATE, % of the path": round(d1["slam_ate_percent"], 2),
     "SLAM O_head (official)": round(sources["stage1"]["official/slam"]["O_head"], 3),
     "GravityNet error on real SLAM, deg": round(d1["gravity_err_deg"], 1),
@@ -204,6 +210,8 @@ assert all(
     (resolve(tables_dir) / f"{k.split('/')[0]}_official.tex").is_file() for k in summary if "official" in k
 )
 assert all(np.isfinite([p[4] for p in pairs]))
+# the verdicts of Tables 1 and 5 rest on a stage-2 model that never saw a test motion
+assert profile != "tiny" or not sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions")
 
 # %% [markdown]
 # ## Summary

@@ -105,7 +105,9 @@ class PipelineModels:
         kinpoly_of: str | Path | None = None,
     ) -> PipelineModels:
         """The given runs (:func:`~egoego_lib.pipeline.registry.resolve_run`: a folder, ``default`` or
-        ``tiny``), or the tiny-profile runs from the run cache (trained on first use)."""
+        ``tiny``), or the tiny-profile runs from the run cache (trained on first use). The tiny diffusion
+        run here (None or ``tiny``) is :func:`~egoego_lib.train.config.video_stage2_config`'s: trained
+        without the motions of ARES-tiny's test sequences, unlike ``egoego infer``'s tiny default."""
         from egoego_lib.pipeline.registry import resolve_run
         from egoego_lib.pipeline.stage1 import default_models
 
@@ -115,6 +117,11 @@ class PipelineModels:
                 raise CheckpointError(f"{loaded.path}: a {loaded.config.kind} run, not a {kind} run")
             return loaded
 
+        if diffusion is None or str(diffusion) == "tiny":
+            from egoego_lib.train.command import cached_run
+            from egoego_lib.train.config import video_stage2_config
+
+            diffusion = cached_run(video_stage2_config("tiny"))
         return cls(
             default_models(gravitynet, headnet),
             run(diffusion, "diffusion"),
@@ -257,6 +264,7 @@ def _meta(
             "step": r.step,
             "config": r.config.fingerprint(),
             "profile": r.config.profile,
+            "held_out": list(getattr(r.config.data, "exclude", ())),
         }
         for kind, r in models.runs().items()
     }

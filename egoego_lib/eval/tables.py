@@ -416,6 +416,13 @@ def table_notes(metrics: Mapping[str, Any]) -> str:
             + "; ".join(meta["stale"])
             + ")."
         )
+    if meta.get("stage2_trained_on_test_motions"):
+        lines.append(
+            "**LEAK: the stage-2 model trained on the motions of test sequences ("
+            + ", ".join(meta["stage2_trained_on_test_motions"])
+            + "); the verdicts below are no evidence for or against the paper** (train it without them: "
+            "`egoego_lib.train.config.video_stage2_config`)."
+        )
     names = meta.get("sequences", meta.get("clips"))
     if names is not None:
         what = "sequences" if "sequences" in meta else "clips"
@@ -488,6 +495,7 @@ def write_tables(out_dir: str | Path, sources: Mapping[str, Mapping[str, Any] | 
                 "stale": list(meta.get("stale") or []),
                 "sequences": list(meta.get("sequences", meta.get("clips")) or []),
                 "dropped": dict(meta.get("dropped") or {}),
+                "leak": list(meta.get("stage2_trained_on_test_motions") or []),
             }
             page += [
                 f"## {spec.title} — {protocol_label(protocol)}\n",
@@ -506,8 +514,16 @@ def write_tables(out_dir: str | Path, sources: Mapping[str, Mapping[str, Any] | 
 
 
 def relation_counts(summary: Mapping[str, Any]) -> str:
-    """One line per table and protocol: ``table1/official: 7/10 relations hold``."""
-    return "\n".join(f"{k}: {v['held']}/{v['total']} relations hold" for k, v in summary.items())
+    """One line per table and protocol: ``table1/official: 7/10 relations hold``, with what makes the
+    count no evidence (a leaked stage-2 model, stale inputs)."""
+
+    def caveat(v: Mapping[str, Any]) -> str:
+        notes = (["LEAK: no evidence"] if v.get("leak") else []) + (
+            ["STALE inputs"] if v.get("stale") else []
+        )
+        return f" ({'; '.join(notes)})" if notes else ""
+
+    return "\n".join(f"{k}: {v['held']}/{v['total']} relations hold{caveat(v)}" for k, v in summary.items())
 
 
 __all__ = [

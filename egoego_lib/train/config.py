@@ -313,6 +313,27 @@ def ares_tiny_train() -> HeadDataConfig:
     )
 
 
+def ares_tiny_test_clips() -> tuple[str, ...]:
+    """The source clips of ARES-tiny's test sequences: every motion the unseen room shows (by clip name)."""
+    return tuple(sorted({w[0] for w in plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")}))
+
+
+def video_stage2_config(profile: Profile = "tiny") -> TrainConfig:
+    """The stage-2 diffusion model behind Tables 1 and 5 (end to end from ARES video): the profile's
+    diffusion config with every source clip of ARES-tiny's test sequences held out whole, so stage 2 never
+    saw a test motion (HeadNet, PoseReg and Kinpoly-OF hold out the same motions' windows; Table 3's models
+    are evaluated on data_tiny's test split, which they never train on). ``full``: the profile's config
+    unchanged (give the run that matches your ARES test set)."""
+    from egoego_lib.train.data import source_paths
+
+    base = default_config("diffusion", profile)
+    if profile != "tiny":
+        return base
+    trained = {p.stem for p in source_paths(base.data)}
+    held = sorted((set(ares_tiny_test_clips()) & trained) | set(base.data.exclude))
+    return replace(base, data=replace(base.data, exclude=tuple(held)))
+
+
 def _video_config(kind: ModelKind, profile: Profile) -> TrainConfig:
     """PoseReg / Kinpoly-OF: trained on exactly HeadNet's ARES sequences (tiny: :func:`ares_tiny_train`);
     Adam with gradient clipping 1.0 as the stage-1 models."""
@@ -349,7 +370,9 @@ __all__ = [
     "HeadDataConfig",
     "Profile",
     "TrainConfig",
+    "ares_tiny_test_clips",
     "ares_tiny_train",
     "default_config",
+    "video_stage2_config",
     "with_overrides",
 ]
