@@ -32,6 +32,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from egoego_lib.eval.metrics import o_head, t_head
+from egoego_lib.eval.paper_numbers import PAPER, RELEASE_DEMO
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.flow import DisFlowConfig, compute_flow, end_point_error, summarize_flow
 from egoego_lib.paths import resolve
@@ -313,19 +314,41 @@ assert np.median(epe) < 1.0
 # The paper's SLAM numbers come from DROID-SLAM on real Replica renders; ours from pycolmap on procedural
 # rooms with real mocap. The paper gives no SLAM ATE; the reference point is DROID-SLAM's ATE after Sim(3)
 # on the official demo sequence (reference/EGOEGO_OFFICIAL.md section 6). T_head of the raw SLAM row depends
-# mostly on the arbitrary SLAM scale (ours is ~0.05-0.3 m per unit, DROID's was ~2 on the demo), so it is
-# context, not a target. Our O_head is far below the paper's 0.62: on clean renders the SfM rotations are
-# within about half a degree, while the release reads DROID-SLAM's quaternions in what is likely the wrong
-# order (about 7 degrees of residual on the demo, reference section 6) and runs on real Replica renders.
+# mostly on the arbitrary SLAM scale (the table gives ours, measured above, and DROID's on the demo), so it
+# is context, not a target. Where our O_head is below the paper's, the reasons are that on clean renders the
+# SfM rotations are accurate, while the release reads DROID-SLAM's quaternions in what is likely the wrong
+# order (the residual on the demo is in the table, reference section 6) and runs on real Replica renders.
 
 # %%
 paper = [
     ("SLAM backend", "DROID-SLAM (CUDA)", "pycolmap 4 GLOMAP (CPU)"),
-    ("SLAM ATE after Sim(3), cm", "4.6 (demo sequence)", f"{mean_ate_cm:.2f} (mean of {len(evaluated)})"),
+    (
+        "SLAM ATE after Sim(3), cm",
+        f"{RELEASE_DEMO['slam_ate_cm']} (demo sequence)",
+        f"{mean_ate_cm:.2f} (mean of {len(evaluated)})",
+    ),
     ("SLAM ATE, % of path", "-", f"{mean_ate_pct:.2f}"),
-    ("Table 2/4 'SLAM' O_head (ARES)", "0.62", f"{slam_o_head:.2f}"),
-    ("Table 4 'SLAM' T_head mm (ARES)", "411.33", f"{slam_t_head:.0f}"),
-    ("Table 4 '+scale' T_head mm (ARES)", "325.95 (HeadNet scale)", f"{scaled_t_head:.0f} (oracle scale)"),
+    (
+        "SLAM scale, m per SLAM unit",
+        f"{RELEASE_DEMO['slam_scale_m_per_unit']} (demo sequence)",
+        f"{min(e.scale for e in evaluated):.3f}-{max(e.scale for e in evaluated):.3f}",
+    ),
+    (
+        "Table 2/4 'SLAM' O_head (ARES)",
+        f"{PAPER['table2']['DROID-SLAM']['ARES/O_head']}",
+        f"{slam_o_head:.2f}",
+    ),
+    ("Table 4 'SLAM' T_head mm (ARES)", f"{PAPER['table4']['SLAM']['ARES/T_head']}", f"{slam_t_head:.0f}"),
+    (
+        "Table 4 '+scale' T_head mm (ARES)",
+        f"{PAPER['table4']['SLAM+S']['ARES/T_head']} (HeadNet scale)",
+        f"{scaled_t_head:.0f} (oracle scale)",
+    ),
+    (
+        "quaternions read as wxyz: residual rotation, deg",
+        f"{RELEASE_DEMO['quaternion_residual_deg_as_wxyz']}",
+        "-",
+    ),
 ]
 print(markdown_table(("", "paper", f"ours ({profile})"), paper))
 

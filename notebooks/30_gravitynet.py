@@ -1,9 +1,13 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -27,6 +31,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
+from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage1 import gravity_errors_real, gravity_errors_simulated
 from egoego_lib.models import num_parameters
@@ -183,7 +188,11 @@ paper = [
         f"{len(pool['R'])} simulated tracks of {len(config.data.sources)} clip folder(s)",
     ),
     ("input", "121 SLAM poses, 18-d steps", "same (first head pose's frame, scale-normalised)"),
-    ("model", "2 layers, 4 heads, d_model 256", f"2 layers, 4 heads, d_model {config.model.d_model}"),
+    (
+        "model",
+        "2 layers, 4 heads, d_model 256",
+        f"{config.model.n_layers} layers, {config.model.n_heads} heads, d_model {config.model.d_model}",
+    ),
     (
         "loss / augmentation",
         "L1, SO(3) + scale [0.1, 10]",
@@ -195,7 +204,11 @@ paper = [
         "not reported",
         f"{real_mean['gravitynet_first_deg']:.1f} deg (median {real_median:.1f})",
     ),
-    ("Table 4 effect of G on T_head (ARES)", "325.95 -> 176.54 mm", "notebook 40"),
+    (
+        "Table 4 effect of G on T_head (ARES)",
+        f"{PAPER['table4']['SLAM+S']['ARES/T_head']} -> {PAPER['table4']['SLAM+S+G']['ARES/T_head']} mm",
+        "notebook 40",
+    ),
 ]
 print(markdown_table(("", "paper / release", f"ours ({profile})"), paper))
 

@@ -1,9 +1,13 @@
 # ---
 # jupyter:
 #   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,jupytext
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -29,6 +33,7 @@ import numpy as np
 from IPython.display import Markdown, display
 
 from egoego_lib.atomic import write_json_atomic
+from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage1 import (
     VARIANT_NAMES,
@@ -197,13 +202,15 @@ write_json_atomic(out / "stage1_metrics.json", metrics)
 # ## 6. Reproduced vs paper
 #
 # Where the numbers differ from the paper, the reasons are structural rather than noise. (1) pycolmap on
-# clean renders gets SLAM rotations within about half a degree, so the paper's premise that SLAM rotations
-# are poor does not hold here (its DROID-SLAM O_head of 0.62 likely comes from reading DROID's quaternions in
-# the wrong order, reference section 6), and HeadNet's integrated rotation drifts by more than that. (2) In
+# clean renders gets accurate SLAM rotations (the "SLAM O_head" row below), so the paper's premise that
+# SLAM rotations are poor need not hold here (its DROID-SLAM O_head likely comes from reading DROID's
+# quaternions in the wrong order, reference section 6), and HeadNet's integrated rotation can drift by more
+# than SLAM's error (compare the full model's O_head with SLAM's). (2) In
 # the official protocol the "SLAM" and "+S" rows are placed on the ground-truth first head pose, which with
 # accurate SLAM rotations already gives them the true gravity, so GravityNet can only lose there; in the
-# GT-free protocol G competes with the level-first-frame prior instead. (3) Four test sequences from 13
-# training clips (acrobatics included, one sequence starting on the floor): large per-sequence variance.
+# GT-free protocol G competes with the level-first-frame prior instead. (3) A handful of test sequences
+# (counted in the table's header) from the few data_tiny clips, acrobatics included: large per-sequence
+# variance.
 
 # %%
 ours = {v: {r: metrics[f"{v}/{r}"] for r in ROWS} for v in ("official", "gt_free", "gt_free+yaw")}
@@ -212,11 +219,20 @@ paper = [
     ("SLAM backend", "DROID-SLAM", "pycolmap 4 (GLOMAP), CPU"),
     ("flow / features", "RAFT + frozen ResNet-18", "DIS + grid, statistics, rigid fits"),
     ("HeadNet training data", "ARES train (9.2k sequences)", f"{len(rows)} tiny-ARES sequences"),
-    ("Table 4 SLAM T_head (mm)", "411.33", f"{ours['official']['slam']['T_head']:.1f} (official)"),
-    ("Table 4 +S T_head (mm)", "325.95", f"{ours['official']['slam+S']['T_head']:.1f} (official)"),
-    ("Table 4 +S+G T_head (mm)", "176.54", f"{ours['official']['slam+S+G']['T_head']:.1f} (official)"),
-    ("Table 4 full O_head", "0.23", f"{ours['official']['full']['O_head']:.3f} (official)"),
-    ("Table 2 SLAM O_head", "0.62", f"{ours['official']['slam']['O_head']:.3f} (official)"),
+    *(
+        (
+            f"Table {t} {label} {m}{' (mm)' if m == 'T_head' else ''}",
+            f"{PAPER[f'table{t}'][key][f'ARES/{m}']}",
+            f"{ours['official'][row][m]:.{1 if m == 'T_head' else 3}f} (official)",
+        )
+        for t, label, key, row, m in (
+            (4, "SLAM", "SLAM", "slam", "T_head"),
+            (4, "+S", "SLAM+S", "slam+S", "T_head"),
+            (4, "+S+G", "SLAM+S+G", "slam+S+G", "T_head"),
+            (4, "full", "Full model", "full", "O_head"),
+            (2, "SLAM", "DROID-SLAM", "slam", "O_head"),
+        )
+    ),
     (
         "GT-free full T_head / O_head",
         "-",

@@ -37,6 +37,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
+from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.results import pipeline_results, stage1_results, stage2_results
 from egoego_lib.eval.tables import (
     TABLES,
@@ -146,28 +147,28 @@ print(
 # The gaps are structural, and each has a cause we can name:
 #
 # * **Data.** The paper trains on AMASS (about 40 hours) and a 9.2k-sequence ARES built from Replica
-#   scenes, and tests on hundreds of sequences. The tiny profile has 17 real clips (109 s), 13 of them for
-#   training, and 4 ARES test sequences in one procedural room, two of them a cartwheel and a get-up from
-#   the floor: the means are dominated by those two, and rankings between close numbers are noise. Table 3
-#   here is data_tiny's 4 held-out DeepMimic clips; one of them runs 13 m in 4 s while no training window
-#   covers more than about 3.6 m, and the official min-max normalization clamps the root beyond the
-#   training range, so every method's T_head on that clip is metres off (notebook 50 shows the clip). The stage-2
-#   model of Tables 1 and 5 never saw a test motion: ARES-tiny's test sequences reuse data_tiny clips
-#   in an unseen room, so that model is trained without those clips (`video_stage2_config`; the cell
-#   below lists the ones held out), as HeadNet, GravityNet and the video baselines are trained without
-#   their windows.
-# * **Scale.** Tiny models (a 4-layer, d=128 denoiser; HeadNet, GravityNet and the baselines under 0.5 M
-#   parameters each) trained for minutes on 2 CPU cores; the paper's models train for days on a GPU. The
-#   tiny diffusion model does not follow the head as closely as the paper's (Table 5's EE w/ GT T_head),
-#   and DDIM-50 samples are jerkier than the release's DDPM-1000 (Accel).
+#   scenes, and tests on hundreds of sequences. The tiny profile has a few real clips (data_tiny) and a
+#   handful of ARES test sequences in one procedural room (counted below), acrobatics among them: the means
+#   are dominated by single sequences, and rankings between close numbers are noise. Table 3 here is
+#   data_tiny's held-out clips; one of them (a run) is faster than any training window. The default
+#   head-relative stage 2 reproduces the given head exactly and cannot be clamped; in the release's
+#   `official` representation the min-max normalization clamps such a clip (notebook 50, section 3, shows
+#   the head error over time of both). The stage-2 model of Tables 1 and 5 never saw a test motion:
+#   ARES-tiny's test sequences reuse data_tiny clips in an unseen room, so that model is trained without
+#   those clips (`video_stage2_config`; the cell below lists them), as HeadNet, GravityNet and the video
+#   baselines are trained without their windows.
+# * **Scale.** Tiny models (the `tiny` presets: notebook 50 lists the stage-2 models' sizes; HeadNet,
+#   GravityNet and the video baselines are small too) trained for minutes on 2 CPU cores; the paper's
+#   models train for days on a GPU, and DDIM-50 samples differ from the release's DDPM-1000 (notebook 50,
+#   section 5).
 # * **Body model.** One canonical SMPL-22 body with the public neutral mean shape, onto which CMU BVH and
 #   DeepMimic clips are retargeted (foot contacts are imperfect: FS of the ground truth itself is not zero).
-# * **SLAM.** pycolmap on clean renders gets rotations within a degree, so the paper's premise that
-#   SLAM rotations are poor (its DROID-SLAM O_head 0.62) does not hold here; HeadNet's integrated rotations
-#   and GravityNet can then only lose against what the `official` protocol hands the SLAM rows (the
-#   ground-truth first head pose, which with accurate rotations already fixes gravity).
-# * **Protocol.** `gt_free` numbers include the unknown initial heading: O_head near 2.5 means the heading
-#   is off by about a half turn, the same for every method; the `official` numbers are the ones to compare
+# * **SLAM.** pycolmap on clean renders; compare its O_head below with the paper's DROID-SLAM O_head. Where
+#   ours is far lower, the paper's premise that SLAM rotations are poor does not hold here, and HeadNet's
+#   integrated rotations and GravityNet can then only lose against what the `official` protocol hands the
+#   SLAM rows (the ground-truth first head pose, which with accurate rotations already fixes gravity).
+# * **Protocol.** `gt_free` numbers include the unknown initial heading (a heading off by a half turn alone
+#   gives O_head = 2√2 ≈ 2.83), the same for every method; the `official` numbers are the ones to compare
 #   with the paper's.
 
 # %%
@@ -183,10 +184,14 @@ facts = {
     or "none",
     "clips held out of that stage-2 model": sources["pipeline"]["_meta"]["runs"]["diffusion"].get("held_out"),
     "SLAM ATE, % of the path": round(d1["slam_ate_percent"], 2),
+    "Table 3 test clips (data_tiny's test split)": len(sources["stage2"]["_meta"]["clips"]),
     "SLAM O_head (official)": round(sources["stage1"]["official/slam"]["O_head"], 3),
+    "the paper's DROID-SLAM O_head (ARES)": PAPER["table2"]["DROID-SLAM"]["ARES/O_head"],
+    "EgoEgo O_head, gt_free (Table 1)": round(sources["pipeline"]["gt_free/EgoEgo"]["O_head"], 2),
     "GravityNet error on real SLAM, deg": round(d1["gravity_err_deg"], 1),
     "HeadNet scale error": round(d1["abs_scale_rel_err"], 3),
-    "EE w/ GT head T_head, mm (paper 29.1)": round(sources["pipeline"]["gt_head/EgoEgo"]["T_head"], 1),
+    "EE w/ GT head T_head, mm": f"{sources['pipeline']['gt_head/EgoEgo']['T_head']:.1f} "
+    f"(paper {PAPER['table5']['EgoEgo w/ GT head']['ARES/T_head']})",
 }
 display(Markdown("\n".join(f"* {k}: **{v}**" for k, v in facts.items())))
 

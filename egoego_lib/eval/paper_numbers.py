@@ -115,6 +115,15 @@ PAPER["table5"] = {
     ),
 }
 
+RELEASE_DEMO: Final[dict[str, float]] = {
+    # DROID-SLAM on the official release's demo sequence against its ground truth (EGOEGO_OFFICIAL.md, sec. 6).
+    "slam_ate_cm": 4.6,
+    "slam_scale_m_per_unit": 1.97,
+    "quaternion_residual_deg_as_wxyz": 7.0,
+}
+"""Not the paper's tables: what the release's demo files show (SLAM ATE after Sim(3), SLAM scale, and the
+residual rotation when the shipped quaternions are read as wxyz, the likely misreading)."""
+
 PAPER_NOTES: Final[dict[str, str]] = {
     "table1": "Full pipeline from egocentric video on ARES, Kinpoly-MoCap and GIMO.",
     "table5": "EgoEgo (EE) vs EgoEgo from the ground-truth head (EE w/ GT); the test sets of Table 1.",
