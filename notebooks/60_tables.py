@@ -63,6 +63,7 @@ stage2_json = ""  # "": notebook 50's metrics.json (computed here if missing)
 pipeline_json = ""  # "": run `egoego evaluate pipeline` here on ARES-tiny's test split
 dataset_dir = ""  # ARES dataset of the end-to-end evaluation ("": ARES-tiny from the shared cache)
 samples = 1  # stage-2 draws per sequence in the end-to-end evaluation (numbers are single-sample means)
+stage2_protocol = "workbook"  # Tables 1, 5: "workbook" (DDIM-50) or "release" (DDPM-1000, its stitching)
 on_stale = "error"  # a metrics JSON the current code, config or data would not give: "error" or "mark" (shown as STALE)
 
 # %%
@@ -70,7 +71,9 @@ out = resolve(out_dir)
 out.mkdir(parents=True, exist_ok=True)
 s1 = stage1_results(profile, stage1_json or None, on_stale=on_stale)
 s2 = stage2_results(profile, stage2_json or None, on_stale=on_stale)
-pipe = pipeline_results(profile, pipeline_json or None, dataset_dir or None, samples, on_stale=on_stale)
+pipe = pipeline_results(
+    profile, pipeline_json or None, dataset_dir or None, samples, on_stale=on_stale, stage2=stage2_protocol
+)
 sources = {"stage1": s1.metrics, "stage2": s2.metrics, "pipeline": pipe.metrics}
 for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pipeline (Tables 1, 5)", pipe)):
     meta = res.metrics.get("_meta", {})

@@ -103,10 +103,16 @@ def data_digest(source: Mapping[str, Any]) -> str:
     raise ValueError(f"unknown data source kind {kind!r} (ares or clips)")
 
 
+def run_name(path: str | Path) -> str:
+    """A run's folder name (``<kind>-<hash>`` for a cached run) from its folder or checkpoint file."""
+    p = Path(path)
+    return p.parent.name if p.suffix == ".pt" else p.name
+
+
 def fingerprint(settings: Any, runs: Iterable[str | Path], data_source: Mapping[str, Any]) -> dict[str, Any]:
     """The ``_meta["fingerprint"]`` of an evaluation with ``settings`` (its config dataclass(es)), the run
     folders ``runs``, on ``data_source`` (see :func:`data_digest`)."""
-    names = sorted(Path(r).name for r in runs)
+    names = sorted(run_name(r) for r in runs)
     return {
         "code": code_hash(),
         "config": _digest({"settings": jsonable(settings), "runs": names}),
@@ -149,4 +155,4 @@ def stale_reasons(metrics: Mapping[str, Any], expected_runs: Iterable[str] | Non
     return out
 
 
-__all__ = ["code_files", "code_hash", "data_digest", "fingerprint", "jsonable", "stale_reasons"]
+__all__ = ["code_files", "code_hash", "data_digest", "fingerprint", "jsonable", "run_name", "stale_reasons"]

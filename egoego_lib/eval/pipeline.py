@@ -103,6 +103,7 @@ class PipelineModels:
         diffusion: str | Path | None = None,
         posereg: str | Path | None = None,
         kinpoly_of: str | Path | None = None,
+        representation: Literal["head_relative", "official"] | None = None,
     ) -> PipelineModels:
         """The given runs (:func:`~egoego_lib.pipeline.registry.resolve_run`: a folder, ``default`` or
         ``tiny``), or the tiny-profile runs from the run cache (trained on first use). The tiny diffusion
@@ -121,7 +122,7 @@ class PipelineModels:
             from egoego_lib.train.command import cached_run
             from egoego_lib.train.config import video_stage2_config
 
-            diffusion = cached_run(video_stage2_config("tiny"))
+            diffusion = cached_run(video_stage2_config("tiny", representation))
         return cls(
             default_models(gravitynet, headnet),
             run(diffusion, "diffusion"),
@@ -137,6 +138,42 @@ class PipelineModels:
             "posereg": self.posereg,
             "kinpoly_of": self.kinpoly_of,
         }
+
+
+Stage2Protocol = Literal["workbook", "release"]
+STAGE2_PROTOCOLS: dict[str, str] = {
+    "workbook": "this workbook's stage 2 (the profile's representation, DDIM, prefix + cross-fade, foot lock)",
+    "release": (
+        "the release's stage 2 end to end: its representation, DDPM-1000, windows of 120 with a prefix of "
+        "10 re-canonicalized frames written after every step, stride 110, no cross-fade, no foot lock"
+    ),
+}
+
+
+def release_stage2_options() -> Stage2Options:
+    """The release's stage-2 sampling (``p_sample_loop_sliding_window_w_canonical``, reference section 5):
+    ancestral DDPM over all 1000 steps, overlap 10 written back clean after every step, stride 110."""
+    return Stage2Options(
+        sampler=SamplerConfig(method="ddpm", prefix="clean"),
+        window=120,
+        overlap=10,
+        blend=0,
+        joints="fk",
+        foot_lock="off",
+    )
+
+
+def stage2_label(options: Stage2Options, representation: str, timesteps: int = 1000) -> str:
+    """One line saying which stage 2 produced the numbers (printed above Tables 1 and 5); ``timesteps``:
+    the model's diffusion steps (DDPM takes them all)."""
+    s = options.sampler
+    sampler = f"DDPM-{timesteps}" if s.method == "ddpm" else f"DDIM-{s.steps}"
+    release = options == release_stage2_options() and representation == "official" and timesteps == 1000
+    return (
+        f"{sampler}, {representation} representation, window {options.window}, prefix {options.overlap}"
+        f" ({s.prefix}), cross-fade {options.blend}, stride {options.stride}, foot lock {options.foot_lock}"
+        + (" = the release's stage 2" if release else "")
+    )
 
 
 @dataclass(frozen=True)
@@ -258,6 +295,7 @@ def _meta(
     dataset_dir, split, models, config, results, rows, skipped, profile, max_sequences
 ) -> dict[str, Any]:
     sampler = config.stage2.sampler
+    timesteps = getattr(getattr(models.diffusion.config.model, "diffusion", None), "timesteps", 1000)
     runs = {
         kind: {
             "run": str(r.path),
@@ -283,7 +321,7 @@ def _meta(
         **git_state(),
         "seed": config.seed,
         "samples": config.samples,
-        "sampler": f"DDPM-{sampler.steps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}",
+        "sampler": f"DDPM-{timesteps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}",
         "runs": runs,
         "protocols": PROTOCOL_NAMES,
         "frames": (
@@ -291,6 +329,7 @@ def _meta(
             "evaluate_motion (each motion's frame-0 head x, y zeroed), mean over draws, then over sequences"
         ),
         "stage2_trained_on_test_motions": seen,
+        "stage2": stage2_label(config.stage2, getattr(data, "representation", "unknown"), timesteps),
         "fingerprint": fingerprint(
             {"config": config, "max_sequences": max_sequences},
             [r.path for r in models.runs().values()],
@@ -376,6 +415,7 @@ def evaluate_pipeline_command(
     headnet: Path | None = None,
     sampler: Literal["ddpm", "ddim"] = "ddim",
     steps: int = 50,
+    stage2: Stage2Protocol = "workbook",
     seed: int = 0,
     profile: Literal["tiny", "full"] = "tiny",
     progress: bool = True,
@@ -399,6 +439,10 @@ def evaluate_pipeline_command(
         headnet: HeadNet run folder (default: the tiny-profile run, trained if missing).
         sampler: ddpm (every step, the paper) or ddim.
         steps: DDIM steps.
+        stage2: ``workbook`` (the sampler above, prefix + cross-fade, the profile's representation) or
+            ``release`` (the release's stage 2 end to end: DDPM-1000, its stitching with stride 110 and a
+            re-canonicalized prefix, the ``official`` representation; ``--sampler``/``--steps`` ignored).
+            The metrics' ``_meta.stage2`` says which.
         seed: Seed of the stage-2 draws.
         profile: Recorded in the metrics' _meta; picks the default runs.
         progress: Show progress bars.
@@ -414,10 +458,16 @@ def evaluate_pipeline_command(
         )
         return 2
     folder = resolve(dataset) if dataset is not None else STAGE1_EVAL.ensure(progress=progress)
-    models = PipelineModels.load(gravitynet, headnet, diffusion, posereg, kinpoly_of)
-    config = PipelineEvalConfig(
-        samples=samples, stage2=Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps)), seed=seed
+    release = stage2 == "release"
+    models = PipelineModels.load(
+        gravitynet, headnet, diffusion, posereg, kinpoly_of, "official" if release else None
     )
+    options = (
+        release_stage2_options()
+        if release
+        else Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps))
+    )
+    config = PipelineEvalConfig(samples=samples, stage2=options, seed=seed)
     metrics = evaluate_pipeline(folder, models, config, split, max_sequences, profile, progress)
     write_json_atomic(resolve(json), metrics)
     print("Tables 1 and 5 (full body from egocentric video)\n" + pipeline_markdown(metrics))
@@ -434,6 +484,7 @@ __all__ = [
     "METHODS",
     "PROTOCOLS",
     "PROTOCOL_NAMES",
+    "STAGE2_PROTOCOLS",
     "PipelineEvalConfig",
     "PipelineModels",
     "PipelineSequenceResult",
@@ -442,4 +493,6 @@ __all__ = [
     "evaluate_pipeline_sequence",
     "pipeline_markdown",
     "relations",
+    "release_stage2_options",
+    "stage2_label",
 ]

@@ -135,19 +135,33 @@ def pipeline_results(
     samples: int = 1,
     progress: bool = True,
     on_stale: OnStale = "error",
+    stage2: Literal["workbook", "release"] = "workbook",
 ) -> Results:
     """Tables 1 and 5: ``path``, else ``evaluate_pipeline`` on ``dataset`` (default ARES-tiny) with the tiny
-    runs (seconds once SLAM and the runs are cached). A JSON read is checked (code and data)."""
+    runs (seconds once SLAM and the runs are cached). A JSON read is checked (code and data). ``stage2``:
+    the workbook's stage 2 or the release's end to end (DDPM-1000, its stitching, the official
+    representation; :func:`~egoego_lib.eval.pipeline.release_stage2_options`), named in ``_meta.stage2``."""
     found = _given_or_upstream(path)
     if found:
         return _read(found, "pipeline", on_stale, None)
     _need_tiny(profile, "end-to-end (egoego evaluate pipeline)")
-    from egoego_lib.eval.pipeline import PipelineEvalConfig, evaluate_pipeline
+    from egoego_lib.eval.pipeline import (
+        PipelineEvalConfig,
+        PipelineModels,
+        evaluate_pipeline,
+        release_stage2_options,
+    )
     from egoego_lib.train.config import STAGE1_EVAL
 
     folder = resolve(dataset) if dataset else STAGE1_EVAL.ensure(progress=progress)
-    metrics = evaluate_pipeline(folder, config=PipelineEvalConfig(samples=samples), progress=progress)
-    return Results(metrics, f"computed (evaluate_pipeline, {folder.name}, tiny runs, {samples} sample(s))")
+    release = stage2 == "release"
+    models = PipelineModels.load(representation="official" if release else None)
+    config = PipelineEvalConfig(samples=samples, **({"stage2": release_stage2_options()} if release else {}))
+    metrics = evaluate_pipeline(folder, models, config, progress=progress)
+    return Results(
+        metrics,
+        f"computed (evaluate_pipeline, {folder.name}, tiny runs, {samples} sample(s), {stage2} stage 2)",
+    )
 
 
 __all__ = ["Results", "StaleMetricsError", "pipeline_results", "stage1_results", "stage2_results"]

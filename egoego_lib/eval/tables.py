@@ -423,6 +423,8 @@ def table_notes(metrics: Mapping[str, Any]) -> str:
             + "); the verdicts below are no evidence for or against the paper** (train it without them: "
             "`egoego_lib.train.config.video_stage2_config`)."
         )
+    if meta.get("stage2"):
+        lines.append(f"Stage 2: {meta['stage2']}.")
     names = meta.get("sequences", meta.get("clips"))
     if names is not None:
         what = "sequences" if "sequences" in meta else "clips"

@@ -318,15 +318,19 @@ def ares_tiny_test_clips() -> tuple[str, ...]:
     return tuple(sorted({w[0] for w in plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")}))
 
 
-def video_stage2_config(profile: Profile = "tiny") -> TrainConfig:
+def video_stage2_config(
+    profile: Profile = "tiny", representation: Literal["head_relative", "official"] | None = None
+) -> TrainConfig:
     """The stage-2 diffusion model behind Tables 1 and 5 (end to end from ARES video): the profile's
     diffusion config with every source clip of ARES-tiny's test sequences held out whole, so stage 2 never
     saw a test motion (HeadNet, PoseReg and Kinpoly-OF hold out the same motions' windows; Table 3's models
     are evaluated on data_tiny's test split, which they never train on). ``full``: the profile's config
-    unchanged (give the run that matches your ARES test set)."""
+    unchanged (give the run that matches your ARES test set). ``representation``: ``official`` for the
+    release's end to end (``egoego evaluate pipeline --stage2 release``); None keeps the profile's."""
+    from egoego_lib.train.command import resolve_config
     from egoego_lib.train.data import source_paths
 
-    base = default_config("diffusion", profile)
+    base = resolve_config("diffusion", profile, representation=representation)
     if profile != "tiny":
         return base
     trained = {p.stem for p in source_paths(base.data)}

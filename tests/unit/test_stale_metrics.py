@@ -33,6 +33,10 @@ def _metrics(folder: Path, runs=("diffusion-aaa",)) -> dict:
 def test_fresh_metrics_are_not_stale(tmp_path):
     m = _metrics(_clips(tmp_path / "clips"))
     assert stale_reasons(m, expected_runs=["diffusion-aaa"]) == []
+    # a loaded run's path is its checkpoint file: the run is named by its folder
+    m = _metrics(_clips(tmp_path / "clips"), runs=(tmp_path / "runs" / "diffusion-aaa" / "last.pt",))
+    assert m["_meta"]["fingerprint"]["runs"] == ["diffusion-aaa"]
+    assert stale_reasons(m, expected_runs=["diffusion-aaa"]) == []
 
 
 def test_changed_data_config_and_code_are_each_named(tmp_path, monkeypatch):
