@@ -429,7 +429,9 @@ def table_notes(metrics: Mapping[str, Any]) -> str:
     if names is not None:
         what = "sequences" if "sequences" in meta else "clips"
         line = f"Computed on {len(names)} {what}: {', '.join(names)}."
-        dropped = meta.get("dropped") or {}
+        dropped = meta.get("dropped") or {
+            c: "shorter than the frames the metrics need" for c in meta.get("skipped_short_clips") or []
+        }
         if dropped:
             line += (
                 f" Dropped for every method ({len(dropped)}): "

@@ -68,3 +68,6 @@ def test_the_table_notes_show_the_set_and_what_was_dropped(fake_dataset):
     assert "Computed on 1 sequences: walk." in notes
     assert "Dropped for every method (2): cartwheel (SLAM failed: no reconstruction)" in notes
     assert "None dropped." in table_notes({"_meta": {"sequences": ["a", "b"], "dropped": {}}})
+    # Table 3's clips: too-short clips are dropped for every method too, and shown
+    t3 = table_notes({"_meta": {"clips": ["run", "punch"], "skipped_short_clips": ["blink"]}})
+    assert "Computed on 2 clips: run, punch." in t3 and "blink (shorter than" in t3
