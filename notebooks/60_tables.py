@@ -40,6 +40,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
+from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.results import pipeline_results, stage1_results, stage2_results
 from egoego_lib.eval.tables import (
     TABLES,
@@ -50,6 +51,7 @@ from egoego_lib.eval.tables import (
     relation_counts,
     relations_markdown,
     render_table,
+    table_notes,
     write_tables,
 )
 from egoego_lib.paths import resolve
@@ -64,14 +66,18 @@ stage2_json = ""  # "": notebook 50's metrics.json (computed here if missing)
 pipeline_json = ""  # "": run `egoego evaluate pipeline` here on ARES-tiny's test split
 dataset_dir = ""  # ARES dataset of the end-to-end evaluation ("": ARES-tiny from the shared cache)
 samples = 1  # stage-2 draws per sequence in the end-to-end evaluation (numbers are single-sample means)
+stage2_protocol = "workbook"  # Tables 1, 5: "workbook" (DDIM-50) or "release" (DDPM-1000, its stitching)
+on_stale = "error"  # a metrics JSON the current code, config or data would not give: "error" or "mark" (shown as STALE)
 
 # %%
 out = resolve(out_dir)
 figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
-s1 = stage1_results(profile, stage1_json or None)
-s2 = stage2_results(profile, stage2_json or None)
-pipe = pipeline_results(profile, pipeline_json or None, dataset_dir or None, samples)
+s1 = stage1_results(profile, stage1_json or None, on_stale=on_stale)
+s2 = stage2_results(profile, stage2_json or None, on_stale=on_stale)
+pipe = pipeline_results(
+    profile, pipeline_json or None, dataset_dir or None, samples, on_stale=on_stale, stage2=stage2_protocol
+)
 sources = {"stage1": s1.metrics, "stage2": s2.metrics, "pipeline": pipe.metrics}
 for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pipeline (Tables 1, 5)", pipe)):
     meta = res.metrics.get("_meta", {})
@@ -80,9 +86,11 @@ for name, res in (("stage 1 (Tables 2, 4)", s1), ("stage 2 (Table 3)", s2), ("pi
 # %% [markdown]
 # ## 1. The tables
 #
-# Each table: our number, then the paper's (its ARES column; AMASS for Table 3), per metric, and in the
-# last column how many of the paper's claims about that row hold on our numbers. Below each table, every
-# claim with both sides' numbers. Lower is better for every metric (O_head is unitless, T_head, MPJPE and FS
+# Each table: first the sequences it was computed on (and any dropped for every method, with the reason;
+# a **STALE INPUT** line if its metrics JSON no longer matches the code, config or data, which with
+# `on_stale="error"` stops the notebook above instead), then our number and the paper's (its ARES column;
+# AMASS for Table 3), per metric, and in the last column how many of the paper's claims about that row
+# hold on our numbers. Below each table, every claim with both sides' numbers. Lower is better for every metric (O_head is unitless, T_head, MPJPE and FS
 # are in mm, Accel in mm/frame²).
 
 # %%
@@ -90,6 +98,7 @@ for spec in TABLES.values():
     metrics = sources[spec.source]
     for protocol in available_protocols(spec, metrics):
         display(Markdown(f"### {spec.title} — `{protocol_label(protocol)}`"))
+        display(Markdown(table_notes(metrics)))  # STALE warning, the sequence set and what was dropped
         display(Markdown(render_table(spec, metrics, protocol)))
         display(Markdown(relations_markdown(check_relations(spec, metrics, protocol))))
 
@@ -144,39 +153,51 @@ print(
 # The gaps are structural, and each has a cause we can name:
 #
 # * **Data.** The paper trains on AMASS (about 40 hours) and a 9.2k-sequence ARES built from Replica
-#   scenes, and tests on hundreds of sequences. The tiny profile has 17 real clips (109 s), 13 of them for
-#   training, and 4 ARES test sequences in one procedural room, two of them a cartwheel and a get-up from
-#   the floor: the means are dominated by those two, and rankings between close numbers are noise. Table 3
-#   here is data_tiny's held-out DeepMimic clips; one of them (a run) is faster than any training window.
-#   The default head-relative stage 2 reproduces the given head exactly and cannot be clamped; in the
-#   release's `official` representation the min-max normalization clamps such a clip (notebook 50,
-#   section 3, shows the head error over time of both). Stage 2 is trained on data_tiny's training clips,
-#   whose motions ARES-tiny's test sequences reuse in an unseen room (recorded in the pipeline JSON's
-#   `_meta`); the video baselines never saw them.
+#   scenes, and tests on hundreds of sequences. The tiny profile has a few real clips (data_tiny) and a
+#   handful of ARES test sequences in one procedural room (counted below), acrobatics among them: the means
+#   are dominated by single sequences, and rankings between close numbers are noise. Table 3 here is
+#   data_tiny's held-out clips; one of them (a run) is faster than any training window. The default
+#   head-relative stage 2 reproduces the given head exactly and cannot be clamped; in the release's
+#   `official` representation the min-max normalization clamps such a clip (notebook 50, section 3, shows
+#   the head error over time of both). The stage-2 model of Tables 1 and 5 never saw a test motion:
+#   ARES-tiny's test sequences reuse data_tiny clips in an unseen room, so that model is trained without
+#   those clips (`video_stage2_config`; the cell below lists them), as HeadNet, GravityNet and the video
+#   baselines are trained without their windows.
 # * **Scale.** Tiny models (the `tiny` presets: notebook 50 lists the stage-2 models' sizes; HeadNet,
-#   GravityNet and the video baselines are under 0.5 M parameters each) trained for minutes on 2 CPU cores;
-#   the paper's models train for days on a GPU, and DDIM-50 samples differ from the release's DDPM-1000
-#   (notebook 50, section 5).
+#   GravityNet and the video baselines are small too) trained for minutes on 2 CPU cores; the paper's
+#   models train for days on a GPU, and DDIM-50 samples differ from the release's DDPM-1000 (notebook 50,
+#   section 5).
 # * **Body model.** One canonical SMPL-22 body with the public neutral mean shape, onto which CMU BVH and
 #   DeepMimic clips are retargeted (foot contacts are imperfect: FS of the ground truth itself is not zero).
-# * **SLAM.** pycolmap on clean renders gets rotations within a degree, so the paper's premise that
-#   SLAM rotations are poor (its DROID-SLAM O_head 0.62) does not hold here; HeadNet's integrated rotations
-#   and GravityNet can then only lose against what the `official` protocol hands the SLAM rows (the
-#   ground-truth first head pose, which with accurate rotations already fixes gravity).
-# * **Protocol.** `gt_free` numbers include the unknown initial heading: O_head near 2.5 means the heading
-#   is off by about a half turn, the same for every method; the `official` numbers are the ones to compare
+# * **SLAM.** pycolmap on clean renders; compare its O_head below with the paper's DROID-SLAM O_head. Where
+#   ours is far lower, the paper's premise that SLAM rotations are poor does not hold here, and HeadNet's
+#   integrated rotations and GravityNet can then only lose against what the `official` protocol hands the
+#   SLAM rows (the ground-truth first head pose, which with accurate rotations already fixes gravity).
+# * **Protocol.** `gt_free` numbers include the unknown initial heading (a heading off by a half turn alone
+#   gives O_head = 2√2 ≈ 2.83), the same for every method; the `official` numbers are the ones to compare
 #   with the paper's.
 
 # %%
 d1 = sources["stage1"]["_diagnostics"]
+seq_video, seq_head = (sources[k]["_meta"].get("sequences") for k in ("pipeline", "stage1"))
+assert seq_video == seq_head, f"Tables 1, 5 use sequences {seq_video}, Tables 2, 4 use {seq_head}: rerun both"
 facts = {
     "test sequences (Tables 1, 2, 4, 5)": len(sources["pipeline"]["_per_sequence"]),
-    "stage-2 trained on the test motions": sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions"),
+    "dropped for every method": sources["pipeline"]["_meta"].get("dropped") or "none",
+    "stage-2 (Tables 1, 5) trained on test motions": sources["pipeline"]["_meta"].get(
+        "stage2_trained_on_test_motions"
+    )
+    or "none",
+    "clips held out of that stage-2 model": sources["pipeline"]["_meta"]["runs"]["diffusion"].get("held_out"),
     "SLAM ATE, % of the path": round(d1["slam_ate_percent"], 2),
+    "Table 3 test clips (data_tiny's test split)": len(sources["stage2"]["_meta"]["clips"]),
     "SLAM O_head (official)": round(sources["stage1"]["official/slam"]["O_head"], 3),
+    "the paper's DROID-SLAM O_head (ARES)": PAPER["table2"]["DROID-SLAM"]["ARES/O_head"],
+    "EgoEgo O_head, gt_free (Table 1)": round(sources["pipeline"]["gt_free/EgoEgo"]["O_head"], 2),
     "GravityNet error on real SLAM, deg": round(d1["gravity_err_deg"], 1),
     "HeadNet scale error": round(d1["abs_scale_rel_err"], 3),
-    "EE w/ GT head T_head, mm (paper 29.1)": round(sources["pipeline"]["gt_head/EgoEgo"]["T_head"], 1),
+    "EE w/ GT head T_head, mm": f"{sources['pipeline']['gt_head/EgoEgo']['T_head']:.1f} "
+    f"(paper {PAPER['table5']['EgoEgo w/ GT head']['ARES/T_head']})",
 }
 display(Markdown("\n".join(f"* {k}: **{v}**" for k, v in facts.items())))
 
@@ -200,6 +221,8 @@ assert all(
     (resolve(tables_dir) / f"{k.split('/')[0]}_official.tex").is_file() for k in summary if "official" in k
 )
 assert all(np.isfinite([p[4] for p in pairs]))
+# the verdicts of Tables 1 and 5 rest on a stage-2 model that never saw a test motion
+assert profile != "tiny" or not sources["pipeline"]["_meta"].get("stage2_trained_on_test_motions")
 
 # %% [markdown]
 # ## Summary

@@ -24,8 +24,9 @@ Frames: every method is scored on the frames of SLAM's main segment (where stage
 baselines predict the whole sequence and are cut to the same frames). Metrics: :func:`egoego_lib.eval.
 metrics.evaluate_motion` per sequence (official preprocessing: each motion's own frame-0 head x, y zeroed;
 O_head / T_head from the predicted body's head joint 15), the mean over the ``samples`` draws (single-sample
-numbers), then the mean over sequences. Sequences where SLAM fails are skipped and listed (the paper skips
-SLAM-failed sequences too).
+numbers), then the mean over sequences. The sequences are stage 1's (:func:`~egoego_lib.eval.stage1.
+sequence_set`): one where SLAM fails is dropped for every method of Tables 1, 2, 4 and 5 and listed with the
+reason in ``_meta["dropped"]`` (the paper skips SLAM-failed sequences too).
 
 Metrics JSON (DESIGN.md): ``{"<protocol>/<method>": {O_head, T_head, MPJPE, Accel, FS, ...}, ...,
 "gt_head/EgoEgo": {...}, "_per_sequence", "_stage1", "_relations", "_meta"}``.
@@ -42,10 +43,11 @@ from typing import Any, Literal
 import numpy as np
 
 from egoego_lib.errors import UserError
+from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
-from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, split_rows
+from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, sequence_set
 from egoego_lib.models import SamplerConfig
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import Stage1Models, Stage1Options
@@ -102,9 +104,12 @@ class PipelineModels:
         diffusion: str | Path | None = None,
         posereg: str | Path | None = None,
         kinpoly_of: str | Path | None = None,
+        representation: Literal["head_relative", "official"] | None = None,
     ) -> PipelineModels:
         """The given runs (:func:`~egoego_lib.pipeline.registry.resolve_run`: a folder, ``default`` or
-        ``tiny``), or the tiny-profile runs from the run cache (trained on first use)."""
+        ``tiny``), or the tiny-profile runs from the run cache (trained on first use). The tiny diffusion
+        run here (None or ``tiny``) is :func:`~egoego_lib.train.config.video_stage2_config`'s: trained
+        without the motions of ARES-tiny's test sequences, unlike ``egoego infer``'s tiny default."""
         from egoego_lib.pipeline.registry import resolve_run
         from egoego_lib.pipeline.stage1 import default_models
 
@@ -114,6 +119,11 @@ class PipelineModels:
                 raise CheckpointError(f"{loaded.path}: a {loaded.config.kind} run, not a {kind} run")
             return loaded
 
+        if diffusion is None or str(diffusion) == "tiny":
+            from egoego_lib.train.command import cached_run
+            from egoego_lib.train.config import video_stage2_config
+
+            diffusion = cached_run(video_stage2_config("tiny", representation))
         return cls(
             default_models(gravitynet, headnet),
             run(diffusion, "diffusion"),
@@ -129,6 +139,42 @@ class PipelineModels:
             "posereg": self.posereg,
             "kinpoly_of": self.kinpoly_of,
         }
+
+
+Stage2Protocol = Literal["workbook", "release"]
+STAGE2_PROTOCOLS: dict[str, str] = {
+    "workbook": "this workbook's stage 2 (the profile's representation, DDIM, prefix + cross-fade, foot lock)",
+    "release": (
+        "the release's stage 2 end to end: its representation, DDPM-1000, windows of 120 with a prefix of "
+        "10 re-canonicalized frames written after every step, stride 110, no cross-fade, no foot lock"
+    ),
+}
+
+
+def release_stage2_options() -> Stage2Options:
+    """The release's stage-2 sampling (``p_sample_loop_sliding_window_w_canonical``, reference section 5):
+    ancestral DDPM over all 1000 steps, overlap 10 written back clean after every step, stride 110."""
+    return Stage2Options(
+        sampler=SamplerConfig(method="ddpm", prefix="clean"),
+        window=120,
+        overlap=10,
+        blend=0,
+        joints="fk",
+        foot_lock="off",
+    )
+
+
+def stage2_label(options: Stage2Options, representation: str, timesteps: int = 1000) -> str:
+    """One line saying which stage 2 produced the numbers (printed above Tables 1 and 5); ``timesteps``:
+    the model's diffusion steps (DDPM takes them all)."""
+    s = options.sampler
+    sampler = f"DDPM-{timesteps}" if s.method == "ddpm" else f"DDIM-{s.steps}"
+    release = options == release_stage2_options() and representation == "official" and timesteps == 1000
+    return (
+        f"{sampler}, {representation} representation, window {options.window}, prefix {options.overlap}"
+        f" ({s.prefix}), cross-fade {options.blend}, stride {options.stride}, foot lock {options.foot_lock}"
+        + (" = the release's stage 2" if release else "")
+    )
 
 
 @dataclass(frozen=True)
@@ -222,18 +268,12 @@ def evaluate_pipeline(
     the tiny-profile runs (trained on first use)."""
     t0 = time.perf_counter()
     models = models or PipelineModels.load()
-    rows = split_rows(dataset_dir, split, max_sequences)
-    if not rows:
-        raise ValueError(f"{dataset_dir}: no {split} sequences")
-    results: list[PipelineSequenceResult] = []
-    skipped: dict[str, str] = {}
-    for k, row in enumerate(tqdm(rows, desc="pipeline eval", disable=not progress, leave=False)):
-        try:
-            results.append(evaluate_pipeline_sequence(dataset_dir, row, models, config, config.seed + k))
-        except SlamError as e:
-            skipped[row["id"]] = f"SLAM failed: {e}"
-    if not results:
-        raise SlamError(f"{dataset_dir}: SLAM failed on every {split} sequence: {skipped}")
+    chosen = sequence_set(dataset_dir, split, max_sequences, config.slam)  # the same set as stage 1's
+    rows, skipped = chosen.rows, chosen.dropped
+    results = [
+        evaluate_pipeline_sequence(dataset_dir, row, models, config, config.seed + k)
+        for k, row in enumerate(tqdm(rows, desc="pipeline eval", disable=not progress, leave=False))
+    ]
     out: dict[str, Any] = {}
     for key in results[0].metrics:
         names = results[0].metrics[key]
@@ -247,19 +287,23 @@ def evaluate_pipeline(
         for r in results
     }
     out["_relations"] = relations(out)
-    out["_meta"] = _meta(dataset_dir, split, models, config, results, rows, skipped, profile)
+    out["_meta"] = _meta(dataset_dir, split, models, config, results, rows, skipped, profile, max_sequences)
     out["_meta"]["seconds"] = round(time.perf_counter() - t0, 1)
     return out
 
 
-def _meta(dataset_dir, split, models, config, results, rows, skipped, profile) -> dict[str, Any]:
+def _meta(
+    dataset_dir, split, models, config, results, rows, skipped, profile, max_sequences
+) -> dict[str, Any]:
     sampler = config.stage2.sampler
+    timesteps = getattr(getattr(models.diffusion.config.model, "diffusion", None), "timesteps", 1000)
     runs = {
         kind: {
             "run": str(r.path),
             "step": r.step,
             "config": r.config.fingerprint(),
             "profile": r.config.profile,
+            "held_out": list(getattr(r.config.data, "exclude", ())),
         }
         for kind, r in models.runs().items()
     }
@@ -274,11 +318,11 @@ def _meta(dataset_dir, split, models, config, results, rows, skipped, profile) -
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
         "sequences": [r.id for r in results],
-        "skipped": skipped,
+        "dropped": skipped,
         **git_state(),
         "seed": config.seed,
         "samples": config.samples,
-        "sampler": f"DDPM-{sampler.steps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}",
+        "sampler": f"DDPM-{timesteps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}",
         "runs": runs,
         "protocols": PROTOCOL_NAMES,
         "frames": (
@@ -286,6 +330,12 @@ def _meta(dataset_dir, split, models, config, results, rows, skipped, profile) -
             "evaluate_motion (each motion's frame-0 head x, y zeroed), mean over draws, then over sequences"
         ),
         "stage2_trained_on_test_motions": seen,
+        "stage2": stage2_label(config.stage2, getattr(data, "representation", "unknown"), timesteps),
+        "fingerprint": fingerprint(
+            {"config": config, "max_sequences": max_sequences},
+            [r.path for r in models.runs().values()],
+            {"kind": "ares", "path": str(resolve(dataset_dir)), "split": split},
+        ),
         "units": {
             "O_head": "unitless (Frobenius)",
             "T_head": "mm",
@@ -366,6 +416,7 @@ def evaluate_pipeline_command(
     headnet: Path | None = None,
     sampler: Literal["ddpm", "ddim"] = "ddim",
     steps: int = 50,
+    stage2: Stage2Protocol = "workbook",
     seed: int = 0,
     profile: Literal["tiny", "full"] = "tiny",
     progress: bool = True,
@@ -389,6 +440,10 @@ def evaluate_pipeline_command(
         headnet: HeadNet run folder (default: the tiny-profile run, trained if missing).
         sampler: ddpm (every step, the paper) or ddim.
         steps: DDIM steps.
+        stage2: ``workbook`` (the sampler above, prefix + cross-fade, the profile's representation) or
+            ``release`` (the release's stage 2 end to end: DDPM-1000, its stitching with stride 110 and a
+            re-canonicalized prefix, the ``official`` representation; ``--sampler``/``--steps`` ignored).
+            The metrics' ``_meta.stage2`` says which.
         seed: Seed of the stage-2 draws.
         profile: Recorded in the metrics' _meta; picks the default runs.
         progress: Show progress bars.
@@ -409,10 +464,16 @@ def evaluate_pipeline_command(
             f"--dataset {folder}: not an ARES dataset (no manifest.jsonl)",
             "give a folder written by egoego synth",
         )
-    models = PipelineModels.load(gravitynet, headnet, diffusion, posereg, kinpoly_of)
-    config = PipelineEvalConfig(
-        samples=samples, stage2=Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps)), seed=seed
+    release = stage2 == "release"
+    models = PipelineModels.load(
+        gravitynet, headnet, diffusion, posereg, kinpoly_of, "official" if release else None
     )
+    options = (
+        release_stage2_options()
+        if release
+        else Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps))
+    )
+    config = PipelineEvalConfig(samples=samples, stage2=options, seed=seed)
     metrics = evaluate_pipeline(folder, models, config, split, max_sequences, profile, progress)
     write_json_atomic(resolve(json), metrics)
     print("Tables 1 and 5 (full body from egocentric video)\n" + pipeline_markdown(metrics))
@@ -429,6 +490,7 @@ __all__ = [
     "METHODS",
     "PROTOCOLS",
     "PROTOCOL_NAMES",
+    "STAGE2_PROTOCOLS",
     "PipelineEvalConfig",
     "PipelineModels",
     "PipelineSequenceResult",
@@ -437,4 +499,6 @@ __all__ = [
     "evaluate_pipeline_sequence",
     "pipeline_markdown",
     "relations",
+    "release_stage2_options",
+    "stage2_label",
 ]
