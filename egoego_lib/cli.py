@@ -146,8 +146,7 @@ def report_cmd(profile: Literal["tiny", "full"] = "tiny", out: Path | None = Non
 
     summary = OUTPUTS / "notebooks" / f"summary.{profile}.json"
     if not summary.exists():
-        print(f"{summary} not found: run `egoego reproduce --profile {profile}` first", file=sys.stderr)
-        return 1
+        raise UserError(f"{summary}: not found", f"run `egoego reproduce --profile {profile}` first")
     print(report_from_summary(summary, out))
     return 0
 
