@@ -24,6 +24,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from egoego_lib.atomic import json_safe
 from egoego_lib.paths import REPO_ROOT, resolve
 from egoego_lib.train.provenance import git_state
 
@@ -34,7 +35,8 @@ NOT_METRICS_CODE: tuple[str, ...] = (
     "export/",
     "cli.py",
     "infer.py",
-    "workbook.py",
+    "workbook/",
+    "progress.py",
     "eval/tables.py",
     "eval/results.py",
     "eval/report.py",
@@ -51,16 +53,15 @@ def _digest(obj: Any) -> str:
 
 
 def jsonable(obj: Any) -> Any:
-    """Dataclasses (nested) as dicts, paths as strings: something :func:`json.dumps` takes."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
+    """Dataclasses (nested) as dicts, paths and numpy values as :func:`~egoego_lib.atomic.json_safe`
+    writes them, anything else as its ``str``: something :func:`json.dumps` takes."""
+
+    def other(o: Any) -> Any:
+        if dataclasses.is_dataclass(o) and not isinstance(o, type):
+            return jsonable(dataclasses.asdict(o))
+        return str(o)
+
+    return json_safe(obj, fallback=other)
 
 
 def code_files(package: Path = PACKAGE) -> list[Path]:
@@ -94,10 +95,11 @@ def data_digest(source: Mapping[str, Any]) -> str:
 
         paths = clip_paths(path, source.get("split", "all"))
         chosen = source.get("clips")
+        keep = None if chosen is None else set(chosen)
         rows = [
             [p.stem, hashlib.sha256(p.read_bytes()).hexdigest()]
             for p in paths
-            if chosen is None or p.stem in set(chosen)
+            if keep is None or p.stem in keep
         ]
         return _digest({"clips": rows, "split": source.get("split")})
     raise ValueError(f"unknown data source kind {kind!r} (ares or clips)")

@@ -48,6 +48,7 @@ from egoego_lib.eval.metrics import PAPER_METRICS, evaluate_motion
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, sequence_set
+from egoego_lib.eval.stage2 import sampler_label
 from egoego_lib.models import SamplerConfig
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import Stage1Models, Stage1Options
@@ -168,7 +169,7 @@ def stage2_label(options: Stage2Options, representation: str, timesteps: int = 1
     """One line saying which stage 2 produced the numbers (printed above Tables 1 and 5); ``timesteps``:
     the model's diffusion steps (DDPM takes them all)."""
     s = options.sampler
-    sampler = f"DDPM-{timesteps}" if s.method == "ddpm" else f"DDIM-{s.steps}"
+    sampler = sampler_label(s, timesteps)
     release = options == release_stage2_options() and representation == "official" and timesteps == 1000
     return (
         f"{sampler}, {representation} representation, window {options.window}, prefix {options.overlap}"
@@ -322,7 +323,7 @@ def _meta(
         **git_state(),
         "seed": config.seed,
         "samples": config.samples,
-        "sampler": f"DDPM-{timesteps}" if sampler.method == "ddpm" else f"DDIM-{sampler.steps}",
+        "sampler": sampler_label(sampler, timesteps),
         "runs": runs,
         "protocols": PROTOCOL_NAMES,
         "frames": (

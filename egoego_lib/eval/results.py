@@ -115,8 +115,8 @@ def stage2_results(
     clips with the tiny runs (``samples`` draws: best-of-N as the oracle row). A JSON read is checked."""
     found = _given_or_upstream(path, OUTPUTS / profile / "50_diffusion" / "metrics.json")
     if found:
-        runs = STAGE2_KINDS if profile == "tiny" and not path else None
-        return _read(found, "stage2", on_stale, _expected_runs(runs) if runs else None)
+        runs = _expected_runs(STAGE2_KINDS) if profile == "tiny" and not path else None
+        return _read(found, "stage2", on_stale, runs)
     _need_tiny(profile, "stage-2")
     from egoego_lib.eval.stage2 import Stage2EvalConfig, evaluate_stage2
     from egoego_lib.paths import DATA_TINY

@@ -229,8 +229,9 @@ def _fake_run(fail_at: str | None = None):
     return fake
 
 
-@case("2 infer --out reuse", 0, r"body_sample0\.\.0\.npz")
-def infer_reused_out_keeps_only_this_run(tmp, mp):
+def _after_a_three_sample_run(tmp, mp):
+    """``(out, infer module)`` after a good 3-sample ``infer`` of a.mp4 into ``out`` (stand-in models);
+    b.mp4 is there for the next run."""
     from egoego_lib import infer as infer_mod
 
     out = tmp / "out"
@@ -239,6 +240,12 @@ def infer_reused_out_keeps_only_this_run(tmp, mp):
     mp.setattr(infer_mod, "_run", _fake_run())
     first = run("infer", tmp / "a.mp4", "--out", out, "--samples", "3", "--no-progress")
     assert first.rc == 0 and "body_sample2.npz" in files(out), first.err
+    return out, infer_mod
+
+
+@case("2 infer --out reuse", 0, r"body_sample0\.\.0\.npz")
+def infer_reused_out_keeps_only_this_run(tmp, mp):
+    out, _ = _after_a_three_sample_run(tmp, mp)
     result = run("infer", tmp / "b.mp4", "--out", out, "--samples", "1", "--no-progress")
     result.err += result.out
 
@@ -253,13 +260,7 @@ def infer_reused_out_keeps_only_this_run(tmp, mp):
 
 @case("2 infer --out reuse", 2, r"error: diffusion: .*simulated")
 def infer_failed_run_lists_only_its_files(tmp, mp):
-    from egoego_lib import infer as infer_mod
-
-    out = tmp / "out"
-    (tmp / "a.mp4").write_bytes(b"")  # never decoded: the stand-in _run writes the files
-    (tmp / "b.mp4").write_bytes(b"")
-    mp.setattr(infer_mod, "_run", _fake_run())
-    assert run("infer", tmp / "a.mp4", "--out", out, "--samples", "3", "--no-progress").rc == 0
+    out, infer_mod = _after_a_three_sample_run(tmp, mp)
     mp.setattr(infer_mod, "_run", _fake_run(fail_at="diffusion"))
     result = run("infer", tmp / "b.mp4", "--out", out, "--samples", "1", "--no-progress")
 
