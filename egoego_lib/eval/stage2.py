@@ -414,6 +414,27 @@ def sampler_tradeoff(
     return rows
 
 
+def best_of_n_curve(
+    predictor: Stage2Predictor, clips: Sequence[MotionClip], n: int, seed: int = 0, first_frames: int = 120
+) -> np.ndarray:
+    """What best of N buys: ``(len(clips), n)``, per clip the MPJPE (mm, first ``first_frames`` frames, the
+    official preprocessing) of the best of its first 1, 2, ..., ``n`` draws, as Table 3's oracle picks it.
+    The mean over clips at column 0 is the single-sample number of one draw; a curve that keeps falling
+    means the draws differ in ways the ground truth can tell apart."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    out = np.zeros((len(clips), n))
+    for k, clip in enumerate(clips):
+        gt = clip.slice(0, min(clip.num_frames, first_frames))
+        body = predictor.predict(*head_of(gt), n, seed=seed + k)
+        errors = [
+            evaluate_motion(body.joints[i], body.rotations[i], gt.joints, gt.rotations)["MPJPE"]
+            for i in range(n)
+        ]
+        out[k] = np.minimum.accumulate(errors)
+    return out
+
+
 # --- window seams -----------------------------------------------------------------------------------------
 def seam_frames(num_frames: int, options: Stage2Options) -> list[int]:
     """Where consecutive windows meet: for every window after the first, the first frame after its prefix

@@ -17,6 +17,7 @@ head-relative one is z-scored and unbounded); its condition is a separate compac
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -232,7 +233,10 @@ class HeadDiffusion(nn.Module):
         prefix: Float[Tensor, "B K 198"] | None = None,
         generator: torch.Generator | None = None,
         sampler: SamplerConfig | None = None,
+        trace: Callable[[int, Tensor], None] | None = None,
     ) -> Float[Tensor, "B T 198"]:
+        """One window per batch row from its condition. ``trace(t, x0_hat)``, when given, sees the network's
+        x0 estimate at every step it takes (diffusion step ``t``, 999 down to 0): what notebook 50 draws."""
         s = sampler or self.config.sampler
         B, T, C = cond.shape
         D = POSE_DIMS
@@ -267,7 +271,10 @@ class HeadDiffusion(nn.Module):
             if guided:
                 free = self._x0(self.denoiser(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
                 out = free + s.guidance * (out - free)
-            return out.clamp(-1.0, 1.0) if clip else out
+            out = out.clamp(-1.0, 1.0) if clip else out
+            if trace is not None:
+                trace(t, out)
+            return out
 
         temperature = s.temperature
         if temperature is None:

@@ -215,3 +215,46 @@ def test_sampler_tradeoff_and_seam_report_run(runs):
         Stage2Predictor(run, Stage2Options(sampler=SamplerConfig("ddim", 2))), [clip], samples=2
     )
     assert report["clips"] == 1 and report["Accel_at_seams"] > 0 and report["Accel_gt_at_seams"] > 0
+
+
+@pytest.mark.parametrize("which", ["diffusion", "official"])
+def test_the_diffusion_views_show_the_true_window_at_step_0_and_the_sample_at_the_end(runs, which):
+    from egoego_lib.pipeline.diffusion_views import noised_bodies, reverse_process
+
+    data, out = runs
+    clip = load_clips(data)[0].slice(0, 40)
+    predictor = Stage2Predictor(load_run(out[which]), Stage2Options(foot_lock="off", joints="predicted"))
+    noised = noised_bodies(predictor, clip, [0, 500, 999], seed=3)
+    assert list(noised) == [0, 500, 999] and noised[0].shape == (40, 22, 3)
+    # step 0 is the data itself (up to the 1 - a_0 ~ 4e-5 of noise the cosine schedule leaves there)
+    assert np.abs(noised[0] - clip.joints).max() < 0.02
+    assert np.abs(noised[999] - clip.joints).mean() > 10 * np.abs(noised[0] - clip.joints).mean()
+    with pytest.raises(ValueError, match="diffusion steps"):
+        noised_bodies(predictor, clip, [1000])
+    sampler = SamplerConfig("ddim", 5)
+    seen = reverse_process(predictor, clip, sampler, keep=[999, 600, 0, 1], seed=7)
+    # 600 and 1 snap to the visited 500 and 0 (DDIM-5 visits 999, 749, 500, 250, 0), in visiting order
+    assert list(seen) == [999, 500, 0]
+    body = Stage2Predictor(
+        load_run(out[which]), Stage2Options(sampler=sampler, foot_lock="off", joints="predicted")
+    ).predict(*head_of(clip), 1, seed=7)
+    np.testing.assert_allclose(seen[0], body.joints[0], atol=1e-5)  # the last x0 estimate is the sample
+
+
+def test_best_of_n_never_rises_with_n_and_starts_at_one_draw(runs):
+    from egoego_lib.eval.stage2 import best_of_n_curve
+
+    data, out = runs
+    clips = [c.slice(0, 30) for c in load_clips(data)[:2]]
+    predictor = Stage2Predictor(load_run(out["diffusion"]), Stage2Options(sampler=SamplerConfig("ddim", 3)))
+    curve = best_of_n_curve(predictor, clips, 4, seed=1)
+    assert curve.shape == (2, 4) and np.all(np.diff(curve, axis=1) <= 0)
+    one = predictor.predict(*head_of(clips[0]), 4, seed=1)
+    first = evaluate_motion(one.joints[0], one.rotations[0], clips[0].joints, clips[0].rotations)["MPJPE"]
+    assert curve[0, 0] == pytest.approx(first)
+    assert curve[0, 3] == pytest.approx(
+        min(
+            evaluate_motion(one.joints[i], one.rotations[i], clips[0].joints, clips[0].rotations)["MPJPE"]
+            for i in range(4)
+        )
+    )
