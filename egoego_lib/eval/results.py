@@ -1,9 +1,14 @@
 """The three metrics JSONs behind the paper's tables, read from the notebook that made them or computed.
 
-The workbook runs in order, so notebook 60 normally reads what notebooks 40 (stage 1: Tables 2 and 4) and
-50 (stage 2: Table 3) wrote and runs the end-to-end evaluation (Tables 1 and 5) itself; run alone, it builds
-what is missing from the tiny profile's cached runs (trained on first use), as every notebook does. The
-``full`` profile never trains here: give it the JSON files of your runs.
+The workbook runs in order, so notebook 60 normally reads what notebooks 40 (stage 1: Tables 2 and 4), 50
+(stage 2: Table 3) and 55 (the end-to-end evaluation: Tables 1 and 5) wrote; run alone, it builds what is
+missing from the tiny profile's cached runs (trained on first use), as every notebook does. The ``full``
+profile never trains here: give it the JSON files of your runs.
+
+Notebook 55's ``pipeline_metrics.json`` is read only when it answers the request: the stage 2 asked for
+(``stage2="release"`` wants the release's stage 2 end to end, which ``_meta.stage2`` names; the workbook's
+JSON is not it), the same number of samples and, when a dataset is given, the same dataset. Otherwise it is
+left unread and the evaluation runs (tiny profile), and the origin says why.
 
 A JSON that is read is checked against its ``_meta["fingerprint"]`` (:mod:`egoego_lib.eval.fingerprint`):
 when the code, the config (the runs the current tiny config trains) or the data differ from what produced
@@ -26,7 +31,8 @@ OnStale = Literal["error", "mark"]
 REBUILD = {
     "stage1": "egoego reproduce --only 40  (notebook 40 rewrites stage1_metrics.json)",
     "stage2": "egoego reproduce --only 50  (notebook 50 rewrites metrics.json)",
-    "pipeline": "egoego evaluate pipeline ... --json <this file>  (or leave pipeline_json empty: notebook 60 recomputes it)",
+    "pipeline": "egoego reproduce --only 55  (notebook 55 rewrites pipeline_metrics.json; or egoego evaluate "
+    "pipeline ... --json <this file>)",
 }
 """The command that rebuilds each metrics JSON."""
 
@@ -36,6 +42,8 @@ class StaleMetricsError(RuntimeError):
 
 
 STAGE2_KINDS = ("diffusion", "avatarposer", "kinpoly_head")
+PIPELINE_JSON = "pipeline_metrics.json"
+"""The end-to-end metrics JSON notebook 55 writes into its out_dir (``outputs/<profile>/55_pipeline/``)."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +136,46 @@ def stage2_results(
     return Results(metrics, f"computed (evaluate_stage2, data_tiny test, tiny runs, {samples} samples)")
 
 
+def pipeline_upstream(profile: str = "tiny") -> Path:
+    """Where notebook 55 writes the end-to-end metrics JSON of ``profile`` (Tables 1 and 5)."""
+    return OUTPUTS / profile / "55_pipeline" / PIPELINE_JSON
+
+
+def is_release_stage2(metrics: dict[str, Any]) -> bool:
+    """Whether a pipeline metrics JSON holds the release's stage 2 end to end (its ``_meta.stage2`` line is
+    :func:`~egoego_lib.eval.pipeline.stage2_label` of the release's options), not the workbook's."""
+    from egoego_lib.eval.pipeline import release_stage2_options, stage2_label
+
+    return (metrics.get("_meta") or {}).get("stage2") == stage2_label(release_stage2_options(), "official")
+
+
+def pipeline_mismatch(
+    metrics: dict[str, Any],
+    stage2: Literal["workbook", "release"] = "workbook",
+    samples: int | None = None,
+    dataset: str | Path | None = None,
+) -> list[str]:
+    """Why a pipeline metrics JSON does not answer a request ([] when it does): another stage 2 than
+    ``stage2``, another number of ``samples`` (None: any), another ``dataset`` (None: any)."""
+    meta = metrics.get("_meta") or {}
+    out = []
+    release = is_release_stage2(metrics)
+    if release != (stage2 == "release"):
+        out.append(
+            f"it holds {'the release' if release else 'the workbook'}'s stage 2 ({meta.get('stage2')}), "
+            f"not the {stage2} stage 2 asked for"
+        )
+    if samples is not None and meta.get("samples") != samples:
+        out.append(
+            f"it has {meta.get('samples')} stage-2 sample(s) per sequence, not the {samples} asked for"
+        )
+    if dataset is not None:
+        data = str(meta.get("data", "")).rsplit(":", 1)[0]
+        if data != str(resolve(dataset)):
+            out.append(f"it was computed on {data or 'an unnamed dataset'}, not {resolve(dataset)}")
+    return out
+
+
 def pipeline_results(
     profile: str = "tiny",
     path: str | Path | None = None,
@@ -137,14 +185,32 @@ def pipeline_results(
     on_stale: OnStale = "error",
     stage2: Literal["workbook", "release"] = "workbook",
 ) -> Results:
-    """Tables 1 and 5: ``path``, else ``evaluate_pipeline`` on ``dataset`` (default ARES-tiny) with the tiny
-    runs (seconds once SLAM and the runs are cached). A JSON read is checked (code and data). ``stage2``:
-    the workbook's stage 2 or the release's end to end (DDPM-1000, its stitching, the official
-    representation; :func:`~egoego_lib.eval.pipeline.release_stage2_options`), named in ``_meta.stage2``."""
-    found = _given_or_upstream(path)
-    if found:
-        return _read(found, "pipeline", on_stale, None)
-    _need_tiny(profile, "end-to-end (egoego evaluate pipeline)")
+    """Tables 1 and 5: ``path``, else notebook 55's ``pipeline_metrics.json`` (:func:`pipeline_upstream`)
+    when it answers the request (:func:`pipeline_mismatch`: the same ``stage2``, ``samples`` and, if given,
+    ``dataset``), else ``evaluate_pipeline`` on ``dataset`` (default ARES-tiny) with the tiny runs (seconds
+    once SLAM and the runs are cached). A JSON read is checked (code, config and data). ``stage2``: the
+    workbook's stage 2 or the release's end to end (DDPM-1000, its stitching, the official representation;
+    :func:`~egoego_lib.eval.pipeline.release_stage2_options`), named in ``_meta.stage2``; a given ``path``
+    holding the other one is refused (ValueError)."""
+    if path:
+        found = resolve(path)
+        if not found.is_file():
+            raise FileNotFoundError(f"{found}: no such metrics JSON")
+        res = _read(found, "pipeline", on_stale, None)
+        wrong = pipeline_mismatch(res.metrics, stage2)
+        if wrong:
+            raise ValueError(f"{found}: {wrong[0]}; give a JSON made with --stage2 {stage2}")
+        return res
+    skipped = ""
+    upstream = pipeline_upstream(profile)
+    if upstream.is_file():
+        metrics = json.loads(upstream.read_text())
+        wrong = pipeline_mismatch(metrics, stage2, samples, dataset)
+        if not wrong:
+            runs = _expected_pipeline_runs(stage2) if profile == "tiny" else None
+            return _read(upstream, "pipeline", on_stale, runs)
+        skipped = f"; {upstream} not used: {'; '.join(wrong)}"
+    _need_tiny(profile, "end-to-end (egoego evaluate pipeline)" + skipped)
     from egoego_lib.eval.pipeline import (
         PipelineEvalConfig,
         PipelineModels,
@@ -160,8 +226,31 @@ def pipeline_results(
     metrics = evaluate_pipeline(folder, models, config, progress=progress)
     return Results(
         metrics,
-        f"computed (evaluate_pipeline, {folder.name}, tiny runs, {samples} sample(s), {stage2} stage 2)",
+        f"computed (evaluate_pipeline, {folder.name}, tiny runs, {samples} sample(s), {stage2} stage 2)"
+        + skipped,
     )
 
 
-__all__ = ["Results", "StaleMetricsError", "pipeline_results", "stage1_results", "stage2_results"]
+def _expected_pipeline_runs(stage2: Literal["workbook", "release"]) -> list[str]:
+    """The run folder names the tiny profile's end-to-end evaluation of ``stage2`` uses now."""
+    from egoego_lib.train.command import cached_run_dir
+    from egoego_lib.train.config import video_stage2_config
+
+    diffusion = video_stage2_config("tiny", "official" if stage2 == "release" else None)
+    return [
+        *_expected_runs(("gravitynet", "headnet", "posereg", "kinpoly_of")),
+        cached_run_dir(diffusion)[0].name,
+    ]
+
+
+__all__ = [
+    "PIPELINE_JSON",
+    "Results",
+    "StaleMetricsError",
+    "is_release_stage2",
+    "pipeline_mismatch",
+    "pipeline_results",
+    "pipeline_upstream",
+    "stage1_results",
+    "stage2_results",
+]
