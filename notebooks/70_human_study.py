@@ -154,7 +154,7 @@ display(
 #
 # Examples are 2-second windows of ARES-tiny's test sequences (an unseen room). The sources are the video
 # methods of the end-to-end pipeline (`egoego_lib.study.sources.study1_video_methods`): EgoEgo (SLAM +
-# GravityNet + HeadNet, then one diffusion sample), PoseReg and Kinpoly-OF (notebook 60's baselines), with
+# GravityNet + HeadNet, then one diffusion sample), PoseReg and Kinpoly-OF (introduced and trained in notebook 55), with
 # the ground truth; the page shows the ego video above the two motions. SLAM and flow come from the shared
 # cache, the runs from the run cache (trained if missing).
 
@@ -173,7 +173,6 @@ built1 = build_default_study(
     run_root=run_root,
 )
 key1 = built1.key
-assert not key1.stand_ins, "study 1 is built from the real video methods"
 print(f"built {key1.study_id} in {built1.seconds:.1f} s: {len(key1.questions)} questions, {built1.page}")
 figs.show(
     source_stills(out / "study1", key1, key1.examples[0]["example_id"]),
@@ -288,6 +287,49 @@ paper_rows = [
 display(
     Markdown(markdown_table(["pair", "paper %", "ours % (SIMULATED)", "Wilson 95 %", "n"], paper_rows, ".0f"))
 )
+
+# %% [markdown]
+# ## Summary: running the study with real raters
+#
+# * `egoego study build --out outputs/study2 --study 2` (tiny profile: these models; `--profile full --data
+#   DIR --runs diffusion=RUN avatarposer=RUN kinpoly_head=RUN` for yours) writes `rater/` (the page and
+#   clips), `key.json` (keep it from the raters) and `README.md`. `--study 1` builds study 1 from the ego
+#   videos of an ARES dataset with the video methods (full profile: `--runs gravitynet=RUN headnet=RUN
+#   diffusion=RUN posereg=RUN kinpoly_of=RUN`).
+# * Give each rater the `rater/` folder (they open `rater/index.html`, works offline) and collect the
+#   downloaded CSVs, or run `egoego study serve outputs/study2` and open the printed 127.0.0.1 address on
+#   this machine; answers are saved in `outputs/study2/responses/`.
+# * `egoego study analyze outputs/study2/responses/*.csv --json analysis.json --chart chart.png` prints the
+#   table above for the real answers, lists any bad row by file and line, and draws the chart.
+# * Limits: the tiny profile has 6 held-out examples of 2 s, not the paper's 10 (and its models are
+#   small); the per-pair tests treat judgments as independent (the rater bootstrap does not), and no
+#   human answered anything in this notebook.
+
+# %% [markdown]
+# ## Try this
+#
+# * `papermill notebooks/70_human_study.ipynb outputs/try/70_raters.ipynb -p out_dir outputs/try/70_raters -p simulated_raters 5`:
+#   a quarter of the paper's 20 raters per question. The recovered percentages wander further from the
+#   model's truth and every interval (Wilson, rater bootstrap) widens: how many raters a study needs.
+# * `papermill notebooks/70_human_study.ipynb outputs/try/70_inattentive.ipynb -p out_dir outputs/try/70_inattentive -p sim_inattentive 0.4`:
+#   four in ten simulated raters click at random. The attention checks catch most of them (see the
+#   "dropped" line of section 5) and Fleiss' kappa falls; without the checks their answers would pull every
+#   preference towards 50 %.
+# * `papermill notebooks/70_human_study.ipynb outputs/try/70_examples.ipynb -p out_dir outputs/try/70_examples -p examples 3`:
+#   three examples instead of six: 3 x 6 = 18 pairwise questions, and the per-example spread weighs more.
+
+# %% [markdown]
+# ## Checks
+#
+# What this run must satisfy, and its key numbers for the reproduction summary; nothing to learn here.
+
+# %%
+assert not key1.stand_ins, "study 1 is built from the real video methods"
+assert result["_meta"]["simulated"] and result["issues"] == []
+assert result1["_meta"]["simulated"] and result1["issues"] == []
+assert n_comparisons == len(key.examples) * 6, "every pair of the 4 sources once per example"
+assert sum(bool(r["in_bootstrap"]) for r in recovery["pairs"]) >= len(recovery["pairs"]) - 2
+assert all(abs(r["observed"] - r["truth"]) < 0.2 for r in recovery["pairs"])
 rates = {f"{r['first']}_vs_{r['second']}": r["rate_first"] for r in result["pairs"]}
 record_figures(
     out,
@@ -308,25 +350,3 @@ record_figures(
     **{f"sim_rate_{k}": v for k, v in rates.items()},
     **{f"paper_{a}_vs_{b}": v for a, b, v in PAPER_HUMAN_STUDY[2]["rows"]},
 )
-assert result["_meta"]["simulated"] and result["issues"] == []
-assert result1["_meta"]["simulated"] and result1["issues"] == []
-assert n_comparisons == len(key.examples) * 6, "every pair of the 4 sources once per example"
-assert sum(bool(r["in_bootstrap"]) for r in recovery["pairs"]) >= len(recovery["pairs"]) - 2
-assert all(abs(r["observed"] - r["truth"]) < 0.2 for r in recovery["pairs"])
-
-# %% [markdown]
-# ## Summary: running the study with real raters
-#
-# * `egoego study build --out outputs/study2 --study 2` (tiny profile: these models; `--profile full --data
-#   DIR --runs diffusion=RUN avatarposer=RUN kinpoly_head=RUN` for yours) writes `rater/` (the page and
-#   clips), `key.json` (keep it from the raters) and `README.md`. `--study 1` builds study 1 from the ego
-#   videos of an ARES dataset with the video methods (full profile: `--runs gravitynet=RUN headnet=RUN
-#   diffusion=RUN posereg=RUN kinpoly_of=RUN`).
-# * Give each rater the `rater/` folder (they open `rater/index.html`, works offline) and collect the
-#   downloaded CSVs, or run `egoego study serve outputs/study2` and open the printed 127.0.0.1 address on
-#   this machine; answers are saved in `outputs/study2/responses/`.
-# * `egoego study analyze outputs/study2/responses/*.csv --json analysis.json --chart chart.png` prints the
-#   table above for the real answers, lists any bad row by file and line, and draws the chart.
-# * Limits: the tiny profile has 6 held-out examples of 2 s, not the paper's 10 (and its models are
-#   small); the per-pair tests treat judgments as independent (the rater bootstrap does not), and no
-#   human answered anything in this notebook.
