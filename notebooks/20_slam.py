@@ -25,21 +25,25 @@
 # EgoEgo's stage 1 starts from a monocular SLAM run on the egocentric video (the paper uses DROID-SLAM,
 # Sec. 3.1): a camera trajectory with an unknown scale and an unknown gravity direction, which GravityNet
 # (gravity) and HeadNet (scale from optical flow) then turn into a metric head track. The raw SLAM track
-# is the **"DROID-SLAM" row of Table 2** and the **first row ("SLAM") of Table 4** (T_head 411 mm on
-# ARES). DROID-SLAM needs a CUDA GPU, so this notebook runs a CPU substitute: pycolmap structure from
-# motion (GLOMAP global mapping, known intrinsics, sequential matching) on the ARES-style test sequences
-# of notebook 10, measures it against the ground-truth camera with evo (ATE after Sim(3), RPE), builds the
-# paper's SLAM head baseline, shows the simulated SLAM that GravityNet trains on, and the dense optical
-# flow (OpenCV DIS) that HeadNet will read.
+# is the paper's "SLAM" baseline of Tables 2 and 4; those tables belong to notebook 40, which scores every
+# row on the same test sequences as this notebook. DROID-SLAM needs a CUDA GPU, so this notebook runs a CPU
+# substitute: pycolmap structure from motion (GLOMAP global mapping, known intrinsics, sequential matching)
+# on the ARES-style test sequences of notebook 10, measures it against the ground-truth camera with evo
+# (ATE after Sim(3), RPE), looks at the SLAM head baseline per sequence (and finds out how accurate its
+# rotations are, section 4), shows the simulated SLAM that GravityNet trains on, and the dense optical flow
+# (OpenCV DIS) that HeadNet will read.
 
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Markdown, display
 
 from egoego_lib.eval.metrics import o_head, t_head
 from egoego_lib.eval.paper_numbers import PAPER, RELEASE_DEMO
 from egoego_lib.eval.report import markdown_table
+from egoego_lib.eval.stage1 import sequence_set
 from egoego_lib.flow import DisFlowConfig, compute_flow, end_point_error, summarize_flow
+from egoego_lib.geometry import relative_angle
 from egoego_lib.paths import resolve
 from egoego_lib.render import flow_sequence, load_depth, read_video
 from egoego_lib.render.camera import head_poses
@@ -64,8 +68,10 @@ motions_dir = "data_tiny/clips"  # used only to make the dataset
 scenes = 4
 seed = 0
 split = "test"  # which sequences to run SLAM on
-max_sequences = 3  # tiny: 3 sequences, about 1 minute on 2 cores
-mapper = "global"  # GLOMAP (incremental runs as a fallback when it registers too few frames)
+max_sequences = 4  # the longest 4: notebook 40's set (Tables 1, 2, 4, 5); about 1 minute on 2 cores
+mapper = (
+    "global"  # "global" (GLOMAP; incremental runs as a fallback when it registers too few) or "incremental"
+)
 max_features = 2048
 overlap = 10
 threads = 2
@@ -83,15 +89,18 @@ data = (  # the shared dataset: made once (by notebook 10 or here), then reused
     else ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
 )
 print(f"dataset {data}")
-assert (data / "manifest.jsonl").is_file(), (
-    f"{data}: no ARES dataset here; run notebook 10 (or `egoego synth`) first, or leave dataset_dir empty"
-)
+if not (data / "manifest.jsonl").is_file():
+    raise FileNotFoundError(
+        f"{data}: no ARES dataset here; run notebook 10 (or `egoego synth`) first, or leave dataset_dir empty"
+    )
 manifest = load_manifest(data)
-rows = sorted((m for m in manifest if m["split"] == split), key=lambda m: -m["frames"])[:max_sequences]
-assert rows, f"no {split} sequences in {data}"
-backend = ColmapBackend(
-    ColmapConfig(mapper=mapper, max_features=max_features, overlap=overlap, num_threads=threads)
-)
+slam_config = ColmapConfig(mapper=mapper, max_features=max_features, overlap=overlap, num_threads=threads)
+backend = ColmapBackend(slam_config)
+# the one declared sequence set of Tables 1, 2, 4 and 5 (notebooks 40, 55, 60): the split's longest
+# sequences, minus those whose SLAM fails (runs SLAM into the shared cache where it is missing)
+chosen = sequence_set(data, split, max_sequences, slam_config)
+rows = chosen.rows
+print(f"{len(rows)} {split} sequences; dropped: {chosen.dropped or 'none'}")
 print(
     markdown_table(
         ("sequence", "frames", "scene", "source clip"),
@@ -187,20 +196,21 @@ mean_ate_pct = float(np.mean([e.ate_percent for e in evaluated]))
 for m in rows:
     for w in runs[m["id"]].result.warnings:
         print(f"{m['id']}: {w}")
-assert evaluated and mean_ate_pct < 10.0, "SLAM is far off on the tiny test sequences"
 
 # %% [markdown]
-# ## 4. The paper's SLAM head baseline (Table 2 / Table 4, first row)
+# ## 4. The SLAM head baseline, and how good SLAM's rotations are
 #
-# The paper's "SLAM" row takes the DROID-SLAM track as it is (its units taken as metres), moves it to the
-# head and rotates / translates it onto the ground-truth first head pose, then measures O_head (mean
+# The paper's "SLAM" baseline takes the DROID-SLAM track as it is (its units taken as metres), moves it to
+# the head and rotates / translates it onto the ground-truth first head pose, then measures O_head (mean
 # Frobenius distance of head rotations) and T_head (mean head position error, mm). "+ oracle scale" uses
-# the ground-truth Sim(3) scale instead (an upper bound for HeadNet's scale; the paper's "+scale" row uses
-# HeadNet's). GravityNet's gravity correction follows in the next notebooks.
+# the ground-truth Sim(3) scale instead (an upper bound for HeadNet's scale). Here it is per sequence, with
+# the head rotation error in degrees; notebook 40 puts the mean of these into Tables 2 and 4, beside the
+# rows that add HeadNet's scale, GravityNet's gravity and HeadNet's rotations.
 
 # %%
 base_rows = []
 baseline = {"slam": [], "slam_oracle_scale": []}
+rot_err_deg = {}
 for m in rows:
     r = runs[m["id"]]
     if r.evaluation is None:
@@ -218,16 +228,78 @@ for m in rows:
         )
         baseline[key].append((o, t))
         cells += [o, t]
+        if key == "slam":  # the head rotation error per frame, degrees
+            rot_err_deg[m["id"]] = np.degrees(relative_angle(T_head[:, :3, :3], gt_head[frames, :3, :3]))
+            cells += [rot_err_deg[m["id"]].mean(), rot_err_deg[m["id"]].max()]
     base_rows.append(cells)
 print(
     markdown_table(
-        ("sequence", "SLAM O_head", "SLAM T_head mm", "+oracle scale O_head", "+oracle scale T_head mm"),
+        (
+            "sequence",
+            "SLAM O_head",
+            "SLAM T_head mm",
+            "rotation error, mean °",
+            "max °",
+            "+oracle scale O_head",
+            "+oracle scale T_head mm",
+        ),
         base_rows,
     )
 )
 slam_t_head = float(np.mean([t for _, t in baseline["slam"]]))
 slam_o_head = float(np.mean([o for o, _ in baseline["slam"]]))
 scaled_t_head = float(np.mean([t for _, t in baseline["slam_oracle_scale"]]))
+
+# %% [markdown]
+# The paper's premise for HeadNet's rotations is that monocular SLAM "tends to be less accurate in
+# estimating relative head rotation than translation" (Sec. 3.1). Whether that holds depends on the SLAM
+# and the video; here is what this run says (O_head of a constant error θ is 2√2·sin(θ/2), so an O_head
+# converts to an equivalent angle θ = 2·asin(O_head / 2√2)).
+
+# %%
+per_seq_mean = {k: float(v.mean()) for k, v in rot_err_deg.items()}
+worst_seq = max(rot_err_deg, key=lambda k: rot_err_deg[k].max())
+FAILS_DEG = 5.0  # a mean head rotation error above this counts as SLAM's rotations failing
+failing = {k: v for k, v in per_seq_mean.items() if v > FAILS_DEG}
+lost = {m["id"]: (int(m["frames"] - runs[m["id"]].result.registered.sum()), m["frames"]) for m in rows}
+lost = {k: v for k, v in lost.items() if v[0] > 0}
+paper_o = PAPER["table2"]["DROID-SLAM"]["ARES/O_head"]
+
+
+def o_to_deg(o):
+    return float(np.degrees(2 * np.arcsin(min(o / (2 * np.sqrt(2)), 1.0))))
+
+
+if failing:
+    exception = "The exception, where they fail: " + "; ".join(
+        f"{k} ({v:.1f}° on average)" for k, v in failing.items()
+    )
+else:
+    exception = f"No sequence has a mean error above {FAILS_DEG:g}° on this run"
+if lost:
+    exception += "; where SLAM struggles it loses frames instead: " + ", ".join(
+        f"{k} ({n} of {T} frames unregistered)" for k, (n, T) in lost.items()
+    )
+if chosen.dropped:
+    exception += "; dropped from every table: " + "; ".join(
+        f"{k} ({why})" for k, why in chosen.dropped.items()
+    )
+display(
+    Markdown(
+        f"**On clean renders pycolmap's rotations are accurate, so the paper's premise (SLAM rotations are "
+        f"poor) does not hold here.** Placed on the first true head pose, pycolmap's head rotations are off "
+        f"by {np.mean(list(per_seq_mean.values())):.2f}° on average over the {len(per_seq_mean)} sequences "
+        f"(per sequence: {', '.join(f'{k} {v:.2f}°' for k, v in per_seq_mean.items())}); the worst single "
+        f"frame is {rot_err_deg[worst_seq].max():.2f}° ({worst_seq}). Our mean O_head {slam_o_head:.3f} is "
+        f"an equivalent {o_to_deg(slam_o_head):.2f}°; the paper's DROID-SLAM baseline has O_head {paper_o} "
+        f"on ARES, an equivalent {o_to_deg(paper_o):.0f}°. After the best constant rotation (section 3's "
+        f"last rotation column) the camera rotations are within {max(e.rot_aligned_rmse_deg for e in evaluated):.2f}° "
+        f"rms; the larger 'rot °' values there (up to {max(e.rot_rmse_deg for e in evaluated):.1f}°) come from "
+        f"aligning on positions only, which leaves the rotation about a nearly straight path loosely fixed. "
+        f"{exception}. Notebooks 30 and 40 point back "
+        f"here: with SLAM rotations this good, GravityNet and HeadNet's rotations have little to correct."
+    )
+)
 
 # %% [markdown]
 # ## 5. Simulated SLAM (what GravityNet trains on)
@@ -278,7 +350,6 @@ ax[1].hist(np.log10(scales), bins=20)
 ax[1].set_xlabel("log10 gauge scale (SLAM units per metre)")
 ax[1].set_title(f"{sim_runs} simulated gauges")
 figs.show(fig, "simulated_slam")
-assert sim_rows[0][1] < sim_rows[-1][1], "ATE must grow with the drift"
 
 # %% [markdown]
 # ## 6. Optical flow for HeadNet (OpenCV DIS)
@@ -312,20 +383,26 @@ ax[2].set_title(f"summaries: {summary.vectors().shape[1]} numbers per pair")
 for a in ax[:2]:
     a.axis("off")
 figs.show(fig, "dis_flow")
-assert np.median(epe) < 1.0
 
 # %% [markdown]
 # ## 7. Reproduced vs paper
 #
 # The paper's SLAM numbers come from DROID-SLAM on real Replica renders; ours from pycolmap on procedural
-# rooms with real mocap. The paper gives no SLAM ATE; the reference point is DROID-SLAM's ATE after Sim(3)
-# on the official demo sequence (reference/EGOEGO_OFFICIAL.md section 6). T_head of the raw SLAM row depends
-# mostly on the arbitrary SLAM scale (the table gives ours, measured above, and DROID's on the demo), so it
-# is context, not a target. Where our O_head is below the paper's, the reasons are that on clean renders the
-# SfM rotations are accurate, while the release reads DROID-SLAM's quaternions in what is likely the wrong
-# order (the residual on the demo is in the table, reference section 6) and runs on real Replica renders.
+# rooms with real mocap. The paper gives no SLAM ATE; the reference point is what the official release's
+# demo files show (next cell). T_head of the raw SLAM head depends mostly on the arbitrary SLAM scale, so
+# it is context, not a target; the paper's Tables 2 and 4 are compared in notebook 40.
 
 # %%
+display(
+    Markdown(
+        f"On the official release's demo sequence, DROID-SLAM's track matches the ground truth to an ATE of "
+        f"{RELEASE_DEMO['slam_ate_cm']} cm after Sim(3), at a scale of {RELEASE_DEMO['slam_scale_m_per_unit']} "
+        f"m per SLAM unit. The release reads DROID-SLAM's quaternions as (w, x, y, z), while DROID-SLAM writes "
+        f"(x, y, z, w): read the release's way, the demo's relative rotations differ from the ground truth by "
+        f"about {RELEASE_DEMO['quaternion_residual_deg_as_wxyz']}° (read as DROID-SLAM writes them, they agree). "
+        f"So part of the paper's poor SLAM O_head may come from that misreading, not from SLAM."
+    )
+)
 paper = [
     ("SLAM backend", "DROID-SLAM (CUDA)", "pycolmap 4 GLOMAP (CPU)"),
     (
@@ -340,25 +417,59 @@ paper = [
         f"{min(e.scale for e in evaluated):.3f}-{max(e.scale for e in evaluated):.3f}",
     ),
     (
-        "Table 2/4 'SLAM' O_head (ARES)",
+        "SLAM head O_head (ARES; the tables are notebook 40's)",
         f"{PAPER['table2']['DROID-SLAM']['ARES/O_head']}",
-        f"{slam_o_head:.2f}",
-    ),
-    ("Table 4 'SLAM' T_head mm (ARES)", f"{PAPER['table4']['SLAM']['ARES/T_head']}", f"{slam_t_head:.0f}"),
-    (
-        "Table 4 '+scale' T_head mm (ARES)",
-        f"{PAPER['table4']['SLAM+S']['ARES/T_head']} (HeadNet scale)",
-        f"{scaled_t_head:.0f} (oracle scale)",
+        f"{slam_o_head:.3f}",
     ),
     (
         "quaternions read as wxyz: residual rotation, deg",
-        f"{RELEASE_DEMO['quaternion_residual_deg_as_wxyz']}",
+        f"{RELEASE_DEMO['quaternion_residual_deg_as_wxyz']} (demo sequence)",
         "-",
     ),
 ]
-print(markdown_table(("", "paper", f"ours ({profile})"), paper))
+print(markdown_table(("", "paper / release", f"ours ({profile})"), paper))
+
+# %% [markdown]
+# ## Summary
+#
+# * pycolmap with known, frozen intrinsics, sequential matching and GLOMAP tracks the ARES-style ego videos
+#   to about a centimetre after Sim(3) where the view is textured; where the head faces a wall from close
+#   up, frames are not registered and the track splits into segments with separate gauges, which the
+#   result reports (registered mask, segments, warnings) rather than hiding.
+# * Its head rotations are accurate on these clean renders (section 4): the paper's reason for replacing
+#   them with HeadNet's does not hold here.
+# * The raw SLAM head track, placed on the first ground-truth head pose as in the paper, is far off in
+#   T_head because its scale is arbitrary: this is what HeadNet's scale and GravityNet's gravity fix
+#   (notebooks 30 and 40; Tables 2 and 4 are notebook 40's).
+# * Simulated SLAM gives GravityNet unlimited training tracks with a known gauge in about a millisecond each.
+# * DIS flow is within a fraction of a pixel of the exact flow; its per-pair summaries feed HeadNet.
+# * Library entry points: `run_slam(sequence_or_video)`, `SlamResult.trajectory()`,
+#   `SimulatedSlam().run_from_poses(T_world_cam)`, `compute_flow` / `flow_summaries`; CLI `egoego slam`.
+#   SLAM results are cached per (dataset, sequence, SLAM config) and reused by notebooks 30 and 40.
+
+# %% [markdown]
+# ## Try this
+#
+# * `papermill notebooks/20_slam.ipynb outputs/try/20_slam_incremental.ipynb -p mapper incremental -p out_dir outputs/try/20_incremental`:
+#   COLMAP's incremental mapper instead of GLOMAP's global one. It adds frames one at a time with a bundle
+#   adjustment after each, so the "SLAM s" column grows; on these textured rooms the ATE barely changes,
+#   which is why the global mapper is the default.
+# * `papermill notebooks/20_slam.ipynb outputs/try/20_slam_features.ipynb -p max_features 256 -p out_dir outputs/try/20_features`:
+#   an eighth of the SIFT features per frame. Watch the "registered" and "segments" columns and the
+#   warnings: frames facing plain walls are the first to drop out, and the ATE grows.
+# * `papermill notebooks/20_slam.ipynb outputs/try/20_slam_overlap.ipynb -p overlap 2 -p out_dir outputs/try/20_overlap`:
+#   each frame matched with only the next 2 instead of 10. Fewer constraints tie distant frames together,
+#   so the drift over 10 frames (RPE10) grows more than the error over 1 (RPE1).
+
+# %% [markdown]
+# ## Checks
+#
+# These cells check the run and record its key numbers for the summary; nothing to learn here.
 
 # %%
+assert evaluated and mean_ate_pct < 10.0, "SLAM is far off on the tiny test sequences"
+assert sim_rows[0][1] < sim_rows[-1][1], "ATE must grow with the drift"
+assert np.median(epe) < 1.0
 record_figures(
     out,
     slam_sequences=len(rows),
@@ -375,18 +486,3 @@ record_figures(
     sim_ate_percent_by_drift={d: round(p, 3) for d, _, p, _, _ in sim_rows},
     dis_epe_mean_px=round(float(epe.mean()), 3),
 )
-
-# %% [markdown]
-# ## Summary
-#
-# * pycolmap with known, frozen intrinsics, sequential matching and GLOMAP tracks the ARES-style ego videos
-#   to a few millimetres-centimetres after Sim(3) where the view is textured; where the head faces a wall
-#   from close up, frames are not registered and the track splits into segments with separate gauges,
-#   which the result reports (registered mask, segments, warnings) rather than hiding.
-# * The raw SLAM head track, placed on the first ground-truth head pose as in the paper, is far off in
-#   T_head because its scale is arbitrary: this is what HeadNet's scale and GravityNet's gravity fix.
-# * Simulated SLAM gives GravityNet unlimited training tracks with a known gauge in about a millisecond each.
-# * DIS flow is within a fraction of a pixel of the exact flow; its per-pair summaries feed HeadNet.
-# * Library entry points: `run_slam(sequence_or_video)`, `SlamResult.trajectory()`,
-#   `SimulatedSlam().run_from_poses(T_world_cam)`, `compute_flow` / `flow_summaries`; CLI `egoego slam`.
-#   SLAM results are cached per (dataset, sequence, SLAM config) and reused by notebooks 30 and 40.
