@@ -117,8 +117,10 @@ print(
 # intrinsics, are all that `infer_video` gets; the body that made it is the ground truth we compare with.
 
 # %%
-strip = np.linspace(0, len(seq.frames) - 1, 6).round().astype(int)
-figs.show(frame_strip(seq.frames, list(strip)), "ego_frames")
+video = seq.frames()  # (T, H, W, 3) RGB, decoded from the sequence's video.mp4
+strip = np.linspace(0, len(video) - 1, 6).round().astype(int)
+figs.show(frame_strip(video, list(strip)), "ego_frames")
+print(f"{video.shape[2]} x {video.shape[1]} px, {len(video)} frames at {FPS:.0f} fps")
 
 # %% [markdown]
 # ## 2. The models, and the two video baselines
@@ -294,13 +296,13 @@ figs.show(fig, "fig5_filmstrip", paper="Fig. 5")
 # ## 5. Errors over time
 #
 # MPJPE (the body's shape relative to its pelvis, mm) and T_head (where the head is, mm) at every frame,
-# per method; their means over the frames are this sequence's numbers in Tables 1 and 5. "EgoEgo w/ GT
-# head" is stage 2 on the true head track (Table 5): the gap between it and EgoEgo is what stage 1's
-# errors cost the body.
+# per method (for EgoEgo the mean over its `samples` draws); their means over the frames are this
+# sequence's numbers in Tables 1 and 5. "EgoEgo w/ GT head" is stage 2 on the true head track (Table 5):
+# the gap between it and EgoEgo is what stage 1's errors cost the body.
 
 # %%
 curves = {
-    name: per_frame_errors(one.bodies[key].joints[0], gt_j, one.bodies[key].rotations[0, :, HEAD], gt_Rh)
+    name: per_frame_errors(one.bodies[key].joints, gt_j, one.bodies[key].rotations[:, :, HEAD], gt_Rh)
     for name, key in {**methods, "EgoEgo w/ GT head": GT_HEAD}.items()
 }
 colors = {"EgoEgo": "#d62728", "PoseReg": "#2ca02c", "Kinpoly-OF": "#9467bd", "EgoEgo w/ GT head": "#8c564b"}

@@ -28,14 +28,21 @@ REFERENCE_COLOR = "#b8b8b8"
 
 
 def per_frame_errors(
-    pred_joints: Float[Array, "T 22 3"],
+    pred_joints: Float[Array, "*N T 22 3"],
     gt_joints: Float[Array, "T 22 3"],
-    pred_head_R: Float[Array, "T 3 3"] | None = None,
+    pred_head_R: Float[Array, "*N T 3 3"] | None = None,
     gt_head_R: Float[Array, "T 3 3"] | None = None,
 ) -> dict[str, Float[Array, " T"]]:
     """``T_head`` and ``MPJPE`` per frame (mm) and, with the head rotations, ``O_head`` per frame
-    (``‖I − R_pred R_gtᵀ‖_F``, unitless), after the metrics' preprocessing (module docstring)."""
-    jp = zero_initial_head_xy(np.asarray(pred_joints, np.float64))
+    (``‖I − R_pred R_gtᵀ‖_F``, unitless), after the metrics' preprocessing (module docstring). With a
+    leading sample axis (N body samples of one head track), each frame's error is the mean over samples, as
+    the evaluations report single-sample numbers."""
+    jp = np.asarray(pred_joints, np.float64)
+    if jp.ndim == 4:
+        Rs = [None] * len(jp) if pred_head_R is None else list(np.asarray(pred_head_R, np.float64))
+        each = [per_frame_errors(j, gt_joints, R, gt_head_R) for j, R in zip(jp, Rs, strict=True)]
+        return {k: np.mean([e[k] for e in each], axis=0) for k in each[0]}
+    jp = zero_initial_head_xy(jp)
     jg = zero_initial_head_xy(np.asarray(gt_joints, np.float64))
     assert_shape("gt_joints", jg, jp.shape)
     rel_p, rel_g = jp - jp[:, PELVIS : PELVIS + 1], jg - jg[:, PELVIS : PELVIS + 1]

@@ -31,6 +31,11 @@ def test_per_frame_errors_average_to_the_metrics(seed, angle):
         assert errs[k].mean() == pytest.approx(m[k], rel=1e-9, abs=1e-9), k
     # one rotation by theta gives 2*sqrt(2)*sin(theta/2) in every frame
     np.testing.assert_allclose(errs["O_head"], 2 * np.sqrt(2) * np.sin(angle / 2), atol=1e-9)
+    # several samples: each frame's error is the mean over them, so the mean is the single-sample mean
+    both = per_frame_errors(np.stack([joints, clip.joints]), clip.joints)
+    single = evaluate_motion(clip.joints, clip.rotations, clip.joints, clip.rotations)
+    for k in ("T_head", "MPJPE"):
+        assert both[k].mean() == pytest.approx((m[k] + single[k]) / 2, rel=1e-9, abs=1e-9), k
 
 
 def test_errors_ignore_where_the_motion_starts_in_xy():
