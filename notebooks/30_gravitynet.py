@@ -4,6 +4,7 @@
 #     figures:
 #     - training_tracks
 #     - training_loss
+#     - gravity_side_view
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: egoego,kernelspec,jupytext
@@ -24,7 +25,7 @@
 # Monocular SLAM returns the camera track in an arbitrary frame: gravity is unknown (paper Sec. 3.1,
 # "Gravity Direction Estimation"). GravityNet reads the SLAM head poses (121 of them: rotations, positions
 # and their frame-to-frame differences) and predicts the up vector in that frame; rotating the SLAM
-# translation onto it is the **"G" of Table 4** (the paper: T_head 325.95 -> 176.54 mm on ARES). The
+# translation onto it is the **"G" of Table 4** (notebook 40 measures what it does to T_head). The
 # release trains it on AMASS head trajectories with a random rotation and scale; here it trains on the
 # head trajectories of `data_tiny`'s train clips run through **simulated SLAM** (drift, jitter) with the same
 # augmentation, never on the motions of the ARES-tiny test sequences. This notebook trains it, measures its
@@ -34,13 +35,17 @@
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Markdown, display
 
+from egoego_lib.conventions import R_HEAD_CAM, UP
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
-from egoego_lib.eval.stage1 import gravity_errors_real, gravity_errors_simulated
+from egoego_lib.eval.stage1 import gravity_errors_real, gravity_errors_simulated, sequence_slam, split_rows
+from egoego_lib.geometry.gravity import gravity_alignment
 from egoego_lib.models import num_parameters
 from egoego_lib.motion import load_clips
 from egoego_lib.paths import resolve
+from egoego_lib.pipeline.stage1 import level_prior_up
 from egoego_lib.synth import SynthConfig, ensure_dataset
 from egoego_lib.train import cached_run, load_run, resolve_config
 from egoego_lib.train.gravity_data import augmented_examples
@@ -59,7 +64,10 @@ motions_dir = "data_tiny/clips"  # the ARES-tiny dataset (shared with notebooks 
 scenes = 4
 seed = 0
 split = "test"
-max_sequences = 4  # real SLAM on the ARES test sequences (cached; notebook 20 runs the 3 longest)
+max_sequences = 4  # real SLAM on the ARES test sequences (cached; notebook 20 runs the same 4)
+side_view_sequence = (
+    ""  # the test sequence of the side view (section 5); empty: the one that travels farthest
+)
 
 # %%
 out = resolve(out_dir)
@@ -114,7 +122,6 @@ fig, ax = plt.subplots(figsize=(6, 3.2))
 ax.plot([h["step"] for h in hist], [h["loss"] for h in hist])
 ax.set(xlabel="optimiser step", ylabel="L1 of the up vector", yscale="log", title="GravityNet training loss")
 figs.show(fig, "training_loss")
-assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "GravityNet did not learn"
 
 # %% [markdown]
 # ## 3. Held-out clips, simulated SLAM
@@ -144,7 +151,9 @@ print(f"{sim['tracks']} tracks from {sim['clips']}")
 # ## 4. Real SLAM on the ARES-tiny test sequences (the honest number)
 #
 # pycolmap's tracks of the unseen-room test sequences (notebook 20's cache; missing ones are run here). The
-# true up in each SLAM frame comes from the Sim(3) alignment of the SLAM track to the ground truth.
+# true up in each SLAM frame comes from the Sim(3) alignment of the SLAM track to the ground truth. SLAM's
+# rotations are accurate here (notebook 20, section 4), so what differs from the simulated tracks of
+# section 3 is mostly the motions: a cartwheel, a get-up that starts lying on the floor.
 
 # %%
 dataset = ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
@@ -179,11 +188,85 @@ real_median = float(np.median([r["gravitynet_first_deg"] for r in real]))
 print({k: round(v, 2) for k, v in real_mean.items()}, f"median GravityNet {real_median:.2f} deg")
 
 # %% [markdown]
-# ## 5. Reproduced vs paper
+# ## 5. A track before and after gravity alignment
+#
+# One SLAM track seen from the side (by default the test sequence that travels farthest). Before: SLAM's own z axis taken as up (what a track without gravity
+# alignment gives; the SLAM frame is the first camera's, so its z axis points forward, not up). After:
+# rotated by `R_g`, the rotation that takes an up estimate onto +z, for GravityNet's up, the level prior
+# and the true up, beside the ground-truth camera path. The horizontal axis is the distance along the
+# main direction of travel (so the unknown heading does not matter), the vertical axis the height above
+# the start; positions in metres (the SLAM track scaled by the Sim(3) scale of notebook 20).
+
+
+# %%
+def travel(row):
+    """Largest horizontal distance of the true camera from its start, metres."""
+    p = sequence_slam(dataset, row).input.T_world_cam[:, :2, 3]
+    return float(np.linalg.norm(p - p[0], axis=1).max())
+
+
+candidates = split_rows(dataset, split) if side_view_sequence else split_rows(dataset, split, max_sequences)
+side_row = (
+    next((r for r in candidates if r["id"] == side_view_sequence), None)
+    if side_view_sequence
+    else max(candidates, key=travel)
+)
+if side_row is None:
+    raise ValueError(f"side_view_sequence {side_view_sequence!r} is not a {split} sequence of {dataset}")
+side_seq = side_row["id"]
+side = sequence_slam(dataset, side_row)
+main = side.result.segment == side.result.main_segment.index
+T_slam = side.result.T_slam_cam[main]
+P = (T_slam[:, :3, 3] - T_slam[0, :3, 3]) * side.evaluation.metrics.scale  # metres, SLAM axes
+P_gt = side.input.T_world_cam[main, :3, 3] - side.input.T_world_cam[main][0, :3, 3]
+ups = {
+    "GravityNet": run.model.predict_up(T_slam[:, :3, :3] @ np.asarray(R_HEAD_CAM).T, T_slam[:, :3, 3]),
+    "level prior": level_prior_up(T_slam),
+    "true up": side.evaluation.alignment.R.T @ UP,
+}
+
+
+def along_and_height(Q):
+    """Distance along the main horizontal direction of travel, and height (z)."""
+    xy = Q[:, :2] - Q[:, :2].mean(0)
+    direction = np.linalg.svd(xy, full_matrices=False)[2][0]
+    a = (Q[:, :2] - Q[0, :2]) @ direction
+    return a * (1 if a.max() >= -a.min() else -1), Q[:, 2]
+
+
+def angle(u, v):
+    return float(np.degrees(np.arccos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v), -1, 1))))
+
+
+fig, ax = plt.subplots(1, 2, figsize=(13, 4.2))
+ax[0].plot(*along_and_height(P_gt), "k-", lw=2.5, label="ground truth")
+ax[0].plot(*along_and_height(P), "C3-", label=f"SLAM z as up ({angle(UP, ups['true up']):.0f}° off)")
+ax[0].set(xlabel="along the path (m)", ylabel="height above the start (m)", title=f"before: {side_seq}")
+ax[1].plot(*along_and_height(P_gt), "k-", lw=2.5, label="ground truth")
+for k, (name, u) in enumerate(ups.items()):
+    R_g = gravity_alignment(u)
+    label = name if name == "true up" else f"{name} ({angle(u, ups['true up']):.1f}° off)"
+    ax[1].plot(*along_and_height(P @ R_g.T), f"C{k}-", label=label)
+ax[1].set(
+    xlabel="along the path (m)", ylabel="height (m)", title="after: P_t = R_g P_t, for each up estimate"
+)
+for a in ax:
+    a.legend(fontsize=8)
+    a.grid(alpha=0.3)
+figs.show(fig, "gravity_side_view")
+
+# %% [markdown]
+# With the true up, the aligned track lies on the ground truth (up to SLAM's centimetre error): a walking
+# head stays at about the same height. An up estimate off by θ tilts the path: over a horizontal distance
+# d the height drifts by about d·tan θ, which is what the "G" row of Table 4 pays in T_head.
+
+# %% [markdown]
+# ## 6. Reproduced vs paper
 #
 # The paper reports no angular error for GravityNet, only its effect on T_head in Table 4 (measured in
-# notebook 40). The release trains on about 11,600 AMASS sequences for 2000 epochs; ours on 13 clips (about
-# 2,700 frames, acrobatics included) for under a minute, so the comparison is of the recipe, not the number.
+# notebook 40). The release trains on about 11,600 AMASS sequences for 2000 epochs; ours on data_tiny's few
+# train clips (acrobatics included) for about a minute (the table gives the counts), so the comparison is
+# of the recipe, not the number.
 
 # %%
 paper = [
@@ -217,7 +300,58 @@ paper = [
 ]
 print(markdown_table(("", "paper / release", f"ours ({profile})"), paper))
 
+# %% [markdown]
+# ## Summary
+#
+# * GravityNet as the release (121 SLAM poses -> 18-d steps -> 2-layer transformer -> up vector from token
+#   0, L1, SO(3) + scale augmentation), trained on simulated-SLAM head tracks of the tiny motion corpus with
+#   the ARES-tiny test motions excluded, through the project's one training loop.
+# * Library: `cached_run(resolve_config("gravitynet", "tiny"))`, `GravityNet.predict_up(R_slam_head, p_slam)`,
+#   `egoego train gravitynet --profile tiny --out RUN`; notebook 40 uses it in the hybrid head pose.
+
 # %%
+better = [r["sequence"] for r in real if r["gravitynet_first_deg"] < r["level_prior_deg"]]
+worst = max(real, key=lambda r: r["gravitynet_first_deg"])
+verdict = "beats" if real_mean["gravitynet_first_deg"] < real_mean["level_prior_deg"] else "loses to"
+display(
+    Markdown(
+        f"* On held-out clips through simulated SLAM, GravityNet is off by {sim['gravitynet_first_deg']:.1f}° "
+        f"on average, against {sim['level_prior_deg']:.1f}° for the level prior and "
+        f"{sim['head_up_prior_deg']:.1f}° for the head-up prior.\n"
+        f"* On real SLAM of the {len(real)} ARES-tiny test sequences it is off by "
+        f"{real_mean['gravitynet_first_deg']:.1f}° on average (median {real_median:.1f}°) and so "
+        f"**{verdict}** the level prior ({real_mean['level_prior_deg']:.1f}°). It is the better of the two on "
+        f"{len(better)} of {len(real)} sequences ({', '.join(better) or 'none'}); its worst is "
+        f"{worst['sequence']} ({worst['gravitynet_first_deg']:.1f}°, the level prior "
+        f"{worst['level_prior_deg']:.1f}°): the tiny training corpus has no such motion."
+    )
+)
+
+# %% [markdown]
+# ## Try this
+#
+# * `papermill notebooks/30_gravitynet.ipynb outputs/try/30_gravitynet_steps.ipynb -p train_steps 200 -p out_dir outputs/try/30_steps`:
+#   a quarter of the training (a new run, cached under its own hash, in about 20 s). The held-out error
+#   of section 3 rises by a few degrees but stays far below the priors'; the real-SLAM errors of section 4
+#   hardly move: they are limited by motions the training clips lack, not by training time.
+# * `papermill notebooks/30_gravitynet.ipynb outputs/try/30_gravitynet_getup.ipynb -p side_view_sequence proc003-humanoid3d_getup_faceup-f000000 -p out_dir outputs/try/30_getup`:
+#   the side view of the get-up, which starts lying on the floor looking at the ceiling. The level prior
+#   (the first camera looks horizontally) is then off by about 90°, and GravityNet, which never saw a
+#   get-up, is worse still: both aligned paths sink far below the floor where the head really rises to
+#   standing height.
+# * `papermill notebooks/30_gravitynet.ipynb outputs/try/30_gravitynet_train.ipynb -p heldout_split train -p out_dir outputs/try/30_train`:
+#   section 3 on the training clips instead of held-out ones: the gap between the two errors is what
+#   the model memorised rather than learnt.
+
+# %% [markdown]
+# ## Checks
+#
+# These cells check the run and record its key numbers for the summary; nothing to learn here.
+
+# %%
+assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "GravityNet did not learn"
+assert sim["gravitynet_first_deg"] < 45.0, "GravityNet is no better than a coin toss on held-out clips"
+assert angle(gravity_alignment(ups["GravityNet"]) @ ups["GravityNet"], UP) < 1e-6, "R_g takes the up to +z"
 record_figures(
     out,
     gravitynet_run=str(run_path),
@@ -232,16 +366,3 @@ record_figures(
     real_level_prior_deg=round(real_mean["level_prior_deg"], 2),
     real_sequences=len(real),
 )
-assert sim["gravitynet_first_deg"] < 45.0, "GravityNet is no better than a coin toss on held-out clips"
-
-# %% [markdown]
-# ## Summary
-#
-# * GravityNet as the release (121 SLAM poses -> 18-d steps -> 2-layer transformer -> up vector from token
-#   0, L1, SO(3) + scale augmentation), trained on simulated-SLAM head tracks of the tiny motion corpus with
-#   the ARES-tiny test motions excluded, through the project's one training loop.
-# * On held-out clips and on real SLAM it is compared with two priors that need no learning; the per-sequence
-#   table shows where it helps (walking) and where tiny data is not enough (acrobatics, a sequence that
-#   starts lying on the floor).
-# * Library: `cached_run(resolve_config("gravitynet", "tiny"))`, `GravityNet.predict_up(R_slam_head, p_slam)`,
-#   `egoego train gravitynet --profile tiny --out RUN`; notebook 40 uses it in the hybrid head pose.

@@ -16,3 +16,4 @@ scenes: 200
 seed: 0
 split: test
 max_sequences: 200
+side_view_sequence: ""

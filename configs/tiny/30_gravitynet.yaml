@@ -14,3 +14,4 @@ scenes: 4
 seed: 0
 split: test
 max_sequences: 4
+side_view_sequence: ""
