@@ -15,3 +15,4 @@ seed: 0
 split: test
 max_sequences: 200
 gravity_mode: first
+headnet_loss: paper

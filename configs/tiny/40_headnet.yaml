@@ -13,3 +13,4 @@ seed: 0
 split: test
 max_sequences: 4
 gravity_mode: first
+headnet_loss: paper
