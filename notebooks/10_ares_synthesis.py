@@ -39,12 +39,14 @@ import json
 
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Markdown, display
 
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.motion import MotionClip
 from egoego_lib.paths import resolve
 from egoego_lib.render import flow_from_depth, image_grid, render_preview
-from egoego_lib.scene import Placer
+from egoego_lib.scene import Placer, capsule_body
+from egoego_lib.scene.body import OFFICIAL_PENETRATION_THRESHOLD, SMPL_NUM_VERTICES, SMPL_SURFACE_AREA
 from egoego_lib.synth import (
     SynthConfig,
     build_report,
@@ -118,7 +120,6 @@ ax[2].set_title(f"texture atlas: {scene.description['surfaces']} unique surfaces
 for a in ax:
     a.axis("off")
 figs.show(fig, "scene")
-assert scene.floor.area > 3.0
 
 # %% [markdown]
 # ## 2. Run the generator
@@ -137,18 +138,26 @@ print(
 )
 print(report.get("timings", {}))
 manifest = load_manifest(dataset_dir)
-assert len(manifest) > 0, "no sequence survived: check the motions and the scenes"
+if not manifest:
+    raise ValueError(f"{dataset_dir}: no sequence survived: check the motions and the scenes")
 
 # %% [markdown]
 # ## 3. How a sequence is made: placement, penetration trace, cut
 #
-# The body is a set of points on capsules around the bones (about 1,950 points; SMPL has 6,890
-# vertices). The paper's threshold of 2 on `L_pen = sum |negative SDF|` is rescaled by point density:
-# `2 * (N / A) / (6890 / 1.8 m²)` ≈ 0.58, the same physical penetration (about a 10 x 10 cm patch of
-# skin 5 cm deep). A window is cut at the first frame above it (or leaving the floor), 10 more frames
-# are dropped, and it is kept if 70 frames remain. Up to 10 random placements are tried.
+# The body is a set of points on capsules around the bones (SMPL's surface has 6,890 vertices; the count
+# of ours is printed below). The paper's threshold of 2 on `L_pen = sum |negative SDF|` is a sum over
+# vertices, so it is rescaled by point density, `2 * (N / A) / (6890 / A_SMPL)`, to mean the same
+# physical penetration (about a 10 x 10 cm patch of skin 5 cm deep). A window is cut at the first frame
+# above it (or leaving the floor), 10 more frames are dropped, and it is kept if 70 frames remain. Up to
+# 10 random placements are tried.
 
 # %%
+body = capsule_body(config.placement.point_spacing)
+print(
+    f"{body.num_points} body points over {body.area:.2f} m² (SMPL: {SMPL_NUM_VERTICES} vertices over "
+    f"{SMPL_SURFACE_AREA} m²): threshold {OFFICIAL_PENETRATION_THRESHOLD:g} x {body.density:.0f} / "
+    f"{SMPL_NUM_VERTICES / SMPL_SURFACE_AREA:.0f} = {body.penetration_threshold():.3f}"
+)
 cut_rows = [m for m in manifest if m["cut_reason"] == "penetration"] or manifest
 seq = load_sequence(dataset_dir / cut_rows[0]["path"])
 pl = seq.scene["placement"]
@@ -167,9 +176,9 @@ ax[0].set_title(f"accepted: {seq.motion.name} (try {pl['attempts']})")
 ax[0].set_xlabel("frame")
 ax[0].legend(fontsize=8)
 if placed_rejects:  # replay a rejected window's tries: the unit's own random stream gives the same draws
-    r = placed_rejects[0]
-    unit = next(u for u in plan.units if u.unit_id == r["id"])
-    spec = next(s for s in plan.scenes if s.scene_id == r["scene"])
+    rej = placed_rejects[0]
+    unit = next(u for u in plan.units if u.unit_id == rej["id"])
+    spec = next(s for s in plan.scenes if s.scene_id == rej["scene"])
     window = MotionClip.load(resolve(motions_dir) / unit.clip).slice(unit.start, unit.stop)
     tries = list(Placer(build_scene(spec, config), config.placement).attempts(window, unit_rng(config, unit)))
     for t in tries:
@@ -177,11 +186,11 @@ if placed_rejects:  # replay a rejected window's tries: the unit's own random st
     ax[1].axhline(tries[0].threshold, color="r", ls="--")
     ax[1].set_yscale("symlog", linthresh=0.1)
     ax[1].set_ylim(0, None)
-    ax[1].set_title(f"rejected: {r['id']} ({len(tries)} tries, best keeps {max(t.cut.keep for t in tries)})")
+    ax[1].set_title(
+        f"rejected: {rej['id']} ({len(tries)} tries, best keeps {max(t.cut.keep for t in tries)})"
+    )
     ax[1].set_xlabel("frame")
-    assert max(t.cut.keep for t in tries) == r["kept_frames"]  # the replay reproduces the generator
 figs.show(fig, "penetration")
-assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
 
 # %% [markdown]
 # ## 4. The ego video
@@ -211,7 +220,6 @@ ax[2].set_title("ground-truth flow to the next frame (px)")
 for a in ax:
     a.axis("off")
 figs.show(fig, "ego_depth_flow")
-assert frames.shape == (seq.motion.num_frames, size, size, 3) and depth.min() > 0
 
 # %% [markdown]
 # ## 5. The third-person view (as the paper's Fig. 4)
@@ -251,9 +259,7 @@ print(
 print(markdown_table(("reject reason", "windows"), list(stats["rejects_by_reason"].items())))
 print(markdown_table(("cut reason of kept sequences", "sequences"), list(stats["cut_reasons"].items())))
 lengths = np.array([m["frames"] for m in manifest])
-assert lengths.min() >= 70 and lengths.max() <= 140
-assert not set(stats["train"]["scenes"]) & set(stats["test"]["scenes"]), "test scenes must be unseen"
-assert stats["sequences"] == len(manifest) and stats["frames"] == int(lengths.sum())
+print(f"kept sequences: {lengths.min()}-{lengths.max()} frames")
 
 # %% [markdown]
 # ## 7. Reproduced vs paper
@@ -281,7 +287,7 @@ ours = {
 print(markdown_table(("", "paper (ARES)", f"ours ({profile})"), [(k, paper[k], ours[k]) for k in paper]))
 print(
     "Deviations: procedural rooms (or your meshes) instead of Replica; moderngl/llvmpipe instead of Habitat; "
-    "capsule body (~1950 points) with a density-rescaled threshold instead of SMPL-H vertices; feet put on the "
+    f"capsule body ({body.num_points} points) with a density-rescaled threshold instead of SMPL-H vertices; feet put on the "
     "floor from the window's lowest fifth of frames; kept sequences 70-140 frames (the code: 60-140)."
 )
 
@@ -304,9 +310,62 @@ print(
 # `habitat/mesh_semantic.ply` with its `info_semantic.json`, `--up-axis y` for y-up glTF). Then run this
 # notebook with `configs/full/10_ares_synthesis.yaml`: with the same parameters it finds every
 # sequence done and only draws the figures. At about 0.7 s per sequence on 2 cores (bench/bench_synth.py),
-# the paper's ~12,000 sequences take about 2.5 core-hours.
+# the full dataset's cost follows from this build's (next cell).
 
 # %%
+build_s, built = report.get("seconds"), report.get("written")
+paper_sequences = paper["frames"] / lengths.mean()  # the paper's frames at our mean sequence length
+if build_s and built:
+    display(
+        Markdown(
+            f"This build wrote {built} sequences in {build_s:.0f} s, {build_s / built:.2f} s each on this "
+            f"machine. The paper's {paper['frames']:,} frames are about {paper_sequences:,.0f} sequences of "
+            f"our mean length ({lengths.mean():.0f} frames): about {build_s / built * paper_sequences / 3600:.1f} "
+            f"hours at that rate, divided by the number of shards running at once."
+        )
+    )
+
+# %% [markdown]
+# ## Summary
+#
+# * The generator reproduces the ARES recipe: 150-frame windows, floor placement with the official yaws
+#   (multiples of 20°),
+#   the penetration cut (threshold rescaled to our body's point density), 10 frames dropped, at least 70
+#   kept, several tries per window, split by scene with unseen test scenes.
+# * Each sequence folder holds the ego video, depth, camera poses (`T_world_cam`, `T_head_cam`, OpenCV
+#   axes), the ground-truth body in the native clip format and the placement record.
+# * The same call makes the tiny dataset here in seconds and the full one across many machines.
+
+# %% [markdown]
+# ## Try this
+#
+# * `papermill notebooks/10_ares_synthesis.ipynb outputs/try/10_ares_copies.ipynb -p copies 2 -p out_dir outputs/try/10_copies`:
+#   every motion window placed in two rooms instead of one (a new dataset in the cache, a minute or two).
+#   Section 6 shows about twice the sequences, each motion now seen in two rooms; the reject table counts
+#   the placements no try could fit between the furniture.
+# * `papermill notebooks/10_ares_synthesis.ipynb outputs/try/10_ares_seed.ipynb -p seed 1 -p out_dir outputs/try/10_seed`:
+#   other rooms, other placements, another split of the rooms into train and test. The counts of
+#   section 6 change, the recipe does not; later notebooks would then train and test on that dataset.
+# * `papermill notebooks/10_ares_synthesis.ipynb outputs/try/10_ares_small.ipynb -p size 112 -p out_dir outputs/try/10_small`:
+#   ego frames at 112 x 112 instead of the paper's 224 x 224. Rendering gets faster (the seconds of
+#   section 2), the frames of section 4 blurrier; HeadNet downsamples its flow to 112 px anyway.
+
+# %% [markdown]
+# ## Checks
+#
+# These cells check the run and record its key numbers for the summary; nothing to learn here.
+
+# %%
+assert scene.floor.area > 3.0
+assert len(manifest) > 0, "no sequence survived: check the motions and the scenes"
+if placed_rejects:
+    assert max(t.cut.keep for t in tries) == rej["kept_frames"]  # the replay reproduces the generator
+assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
+assert abs(pl["penetration_threshold"] - body.penetration_threshold()) < 1e-9, "the threshold as printed"
+assert frames.shape == (seq.motion.num_frames, size, size, 3) and depth.min() > 0
+assert lengths.min() >= 70 and lengths.max() <= 140
+assert not set(stats["train"]["scenes"]) & set(stats["test"]["scenes"]), "test scenes must be unseen"
+assert stats["sequences"] == len(manifest) and stats["frames"] == int(lengths.sum())
 record_figures(
     out,
     sequences=stats["sequences"],
@@ -317,13 +376,3 @@ record_figures(
     scenes=len(plan.scenes),
     seconds=report.get("seconds"),
 )
-
-# %% [markdown]
-# ## Summary
-#
-# * The generator reproduces the ARES recipe: 150-frame windows, floor placement with the official yaws,
-#   the penetration cut (threshold rescaled to our body's point density), 10 frames dropped, at least 70
-#   kept, several tries per window, split by scene with unseen test scenes.
-# * Each sequence folder holds the ego video, depth, camera poses (`T_world_cam`, `T_head_cam`, OpenCV
-#   axes), the ground-truth body in the native clip format and the placement record.
-# * The same call makes the tiny dataset here in seconds and the full one across many machines.
