@@ -1,25 +1,57 @@
-"""Box-and-arrow diagrams drawn with matplotlib: :func:`draw_diagram` for any boxes and arrows
-(:class:`~egoego_lib.viz.overview.Box`, :class:`~egoego_lib.viz.overview.Arrow`), and the stage-2
+"""Box-and-arrow diagrams drawn with matplotlib: :func:`draw_diagram` for any :class:`Box` es and
+:class:`Arrow` s (the pipeline of :mod:`egoego_lib.viz.overview`, the paper's Fig. 2), and the stage-2
 denoiser of a trained run (the paper's Fig. 3) with its sizes read from the run's config."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 
 from egoego_lib.conventions import POSE_DIMS
-from egoego_lib.models.diffusion import DiffusionModelConfig
-from egoego_lib.viz.overview import Arrow, Box
+
+if TYPE_CHECKING:
+    from egoego_lib.models.diffusion import DiffusionModelConfig
 
 _INPUT = "#e4f2df"
 _NET = "#dbe9f6"
 _OUT = "#fde2c8"
 
 
+@dataclass(frozen=True)
+class Box:
+    """One box: its text, the notebook that builds it (``None``: an input or output), centre and size."""
+
+    key: str
+    text: str
+    notebook: str | None
+    x: float
+    y: float
+    color: str = "white"
+    w: float = 1.9
+    h: float = 0.95
+
+
+@dataclass(frozen=True)
+class Arrow:
+    """An arrow from box ``src`` to box ``dst``, with a label and a bend (``rad``, 0 = straight)."""
+
+    src: str
+    dst: str
+    label: str = ""
+    rad: float = 0.0
+    style: str = "-|>"
+    at: tuple[float, float] | None = None
+    """Where the label goes (default: just above the arrow's midpoint)."""
+
+
 def _anchor(box: Box, towards: Box) -> tuple[float, float]:
+    """Where an arrow leaves / enters ``box``: the middle of a side facing ``towards`` (left or right when
+    the boxes do not overlap horizontally, else top or bottom)."""
     dx, dy = towards.x - box.x, towards.y - box.y
     if abs(dx) > (box.w + towards.w) / 2:
         return box.x + (box.w / 2 if dx > 0 else -box.w / 2), box.y
@@ -28,7 +60,8 @@ def _anchor(box: Box, towards: Box) -> tuple[float, float]:
 
 def draw_diagram(ax: Axes, boxes: Sequence[Box], arrows: Sequence[Arrow], fontsize: float = 8) -> None:
     """Draw ``boxes`` (rounded, filled with their colour) and ``arrows`` between them on ``ax`` (data
-    coordinates; the caller sets the limits). A box's ``notebook`` tag, if any, goes at its top-left."""
+    coordinates; the caller sets the limits). A box's ``notebook`` tag, if any, goes at its top-left; a bent
+    arrow (``rad`` != 0) leaves its source's top and lands on its target's top."""
     by_key = {b.key: b for b in boxes}
     missing = {k for a in arrows for k in (a.src, a.dst)} - set(by_key)
     if missing:
@@ -36,6 +69,8 @@ def draw_diagram(ax: Axes, boxes: Sequence[Box], arrows: Sequence[Arrow], fontsi
     for a in arrows:
         src, dst = by_key[a.src], by_key[a.dst]
         start, end = _anchor(src, dst), _anchor(dst, src)
+        if a.rad:  # a bent arrow leaves from the top and lands on the top
+            start, end = (src.x, src.y + src.h / 2), (dst.x, dst.y + dst.h / 2)
         ax.add_patch(
             FancyArrowPatch(
                 start,
@@ -140,7 +175,7 @@ def denoiser_figure(config: DiffusionModelConfig, window: int = 120) -> Figure:
                 h=0.8,
             )
         )
-        arrows += [Arrow("cond", "mlp", rad=-0.25), Arrow("mlp", "cat", "added")]
+        arrows += [Arrow("cond", "mlp"), Arrow("mlp", "cat", "added", at=(4.45, 3.15))]
     fig = Figure(figsize=(12, 4.2))
     ax = fig.add_axes((0, 0, 1, 0.9))
     ax.set(xlim=(0, 11.3), ylim=(-0.1, 4.5))
@@ -151,4 +186,4 @@ def denoiser_figure(config: DiffusionModelConfig, window: int = 120) -> Figure:
     return fig
 
 
-__all__ = ["denoiser_figure", "draw_diagram"]
+__all__ = ["Arrow", "Box", "denoiser_figure", "draw_diagram"]

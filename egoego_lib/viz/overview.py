@@ -3,42 +3,15 @@ that builds or studies it. Drawn with matplotlib only (data coordinates: x 0-13,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from matplotlib.figure import Figure
-from matplotlib.patches import FancyArrowPatch, FancyBboxPatch, Rectangle
+from matplotlib.patches import Rectangle
+
+from egoego_lib.viz.diagrams import Arrow, Box, draw_diagram
 
 STAGE1 = "#dbe9f6"
 STAGE2 = "#fde2c8"
 DATA = "#e4f2df"
 EVAL = "#eeeeee"
-
-
-@dataclass(frozen=True)
-class Box:
-    """One box: its text, the notebook that builds it (``None``: an input or output), centre and size."""
-
-    key: str
-    text: str
-    notebook: str | None
-    x: float
-    y: float
-    color: str = STAGE1
-    w: float = 1.9
-    h: float = 0.95
-
-
-@dataclass(frozen=True)
-class Arrow:
-    """An arrow from box ``src`` to box ``dst``, with a label and a bend (``rad``, 0 = straight)."""
-
-    src: str
-    dst: str
-    label: str = ""
-    rad: float = 0.0
-    style: str = "-|>"
-    at: tuple[float, float] | None = None
-    """Where the label goes (default: just above the arrow's midpoint)."""
 
 
 PIPELINE_BOXES: tuple[Box, ...] = (
@@ -71,15 +44,6 @@ PIPELINE_ARROWS: tuple[Arrow, ...] = (
 )
 
 
-def _anchor(box: Box, towards: Box) -> tuple[float, float]:
-    """Where an arrow leaves / enters ``box``: the middle of a side facing ``towards`` (left or right when
-    the boxes do not overlap horizontally, else top or bottom)."""
-    dx, dy = towards.x - box.x, towards.y - box.y
-    if abs(dx) > (box.w + towards.w) / 2:
-        return box.x + (box.w / 2 if dx > 0 else -box.w / 2), box.y
-    return box.x, box.y + (box.h / 2 if dy > 0 else -box.h / 2)
-
-
 def pipeline_figure(
     boxes: tuple[Box, ...] = PIPELINE_BOXES,
     arrows: tuple[Arrow, ...] = PIPELINE_ARROWS,
@@ -98,53 +62,7 @@ def pipeline_figure(
     ):
         ax.add_patch(Rectangle((x0, 1.3), x1 - x0, 4.4, color=color, alpha=0.35, lw=0))
         ax.text((x0 + x1) / 2, 5.66, title, ha="center", va="top", fontsize=9, style="italic")
-    by_key = {b.key: b for b in boxes}
-    for a in arrows:
-        src, dst = by_key[a.src], by_key[a.dst]
-        start, end = _anchor(src, dst), _anchor(dst, src)
-        if a.rad:  # a bent arrow leaves from the top and lands on the top
-            start, end = (src.x, src.y + src.h / 2), (dst.x, dst.y + dst.h / 2)
-        ax.add_patch(
-            FancyArrowPatch(
-                start,
-                end,
-                arrowstyle=a.style,
-                mutation_scale=12,
-                lw=1.2,
-                color="0.25",
-                connectionstyle=f"arc3,rad={a.rad}",
-                shrinkA=2,
-                shrinkB=2,
-            )
-        )
-        if a.label:
-            mx, my = a.at or ((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + 0.08)
-            ax.text(mx, my, a.label, ha="center", va="bottom", fontsize=7, color="0.2")
-    for b in boxes:
-        ax.add_patch(
-            FancyBboxPatch(
-                (b.x - b.w / 2, b.y - b.h / 2),
-                b.w,
-                b.h,
-                boxstyle="round,pad=0.02,rounding_size=0.08",
-                fc=b.color if b.color != STAGE1 else "white",
-                ec="0.2",
-                lw=1.0,
-            )
-        )
-        ax.text(b.x, b.y, b.text, ha="center", va="center", fontsize=8)
-        if b.notebook is not None:
-            ax.text(
-                b.x - b.w / 2 + 0.02,
-                b.y + b.h / 2 - 0.02,
-                b.notebook,
-                ha="center",
-                va="center",
-                fontsize=8,
-                fontweight="bold",
-                color="white",
-                bbox={"boxstyle": "round,pad=0.2", "fc": "black", "ec": "black"},
-            )
+    draw_diagram(ax, boxes, arrows)
     return fig
 
 

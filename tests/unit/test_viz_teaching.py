@@ -48,8 +48,7 @@ def test_the_denoiser_sketch_carries_the_run_config_sizes():
 def test_a_diagram_refuses_arrows_to_missing_boxes():
     from matplotlib.figure import Figure
 
-    from egoego_lib.viz.diagrams import draw_diagram
-    from egoego_lib.viz.overview import Arrow, Box
+    from egoego_lib.viz.diagrams import Arrow, Box, draw_diagram
 
     ax = Figure().add_subplot()
     with pytest.raises(ValueError, match="nowhere"):
