@@ -2,9 +2,15 @@
 # jupyter:
 #   egoego:
 #     figures:
+#     - representation
+#     - denoiser
 #     - training_curves
 #     - head_error
+#     - showcase_head
 #     - samples
+#     - samples_filmstrip
+#     - diffusion_process
+#     - best_of_n
 #     - sampler_tradeoff
 #   jupytext:
 #     cell_metadata_filter: tags,-all
@@ -24,17 +30,24 @@
 # %% [markdown]
 # # 50 · Stage 2: full body from the head with a conditional diffusion model (Table 3)
 #
-# This notebook reproduces the paper's **Table 3**: full-body motion generated from the ground-truth head
-# trajectory by EgoEgo's head-conditioned diffusion model, against the AvatarPoser (head only) and
-# Kinpoly-Head baselines, all trained by one training loop on the same data, with the same augmentation
-# and the same number of steps. It shows the two body representations (the release's `official` one and
-# this workbook's default, `head_relative`) and why the default follows the head it is given, the training
-# curves, several plausible bodies for one head trajectory (their diversity, APD), the sampler's
-# speed/accuracy trade-off (the paper's DDPM with 1000 steps against DDIM with k steps), and the table
-# beside the paper's numbers, single-sample and best-of-N (an oracle that picks by ground truth, as the
-# paper's best of 200). The tiny profile trains small models on `data_tiny` in a few minutes; its numbers
-# show the method working, not the paper's accuracy (that needs AMASS: `configs/full/50_diffusion.yaml`;
-# held-out real captures: `bench/bench_stage2_accuracy.py`).
+# Stage 2 of EgoEgo answers one question: given only where the head is and how it is turned, frame by
+# frame, what did the rest of the body do? The answer is not unique (the same head path fits many arm
+# swings), so the paper learns a *distribution* of bodies with a conditional diffusion model (Sec. 3.2,
+# Fig. 3) trained on motion capture alone, and samples from it. This notebook opens the model up:
+#
+# 1. how a 120-frame window of body motion becomes numbers, in the release's representation (`official`)
+#    and in this workbook's default (`head_relative`), and why the default follows the head it is given;
+# 2. the denoiser: what goes in, what comes out;
+# 3. training, by one loop shared with the two regression baselines (AvatarPoser-head, Kinpoly-Head);
+# 4. whether the body follows the head, over a whole clip;
+# 5. **Table 3**: body from the ground-truth head, every model on `data_tiny`'s unseen clips;
+# 6. a clip the model follows well, several bodies for its head trajectory;
+# 7. one window through the forward (noising) and reverse (denoising) process, DDPM-1000 and DDIM-50;
+# 8. what best of N buys, and 9. what fewer sampling steps cost.
+#
+# The tiny profile trains small models on `data_tiny` in a few minutes; its numbers show the method
+# working, not the paper's accuracy (that needs AMASS: `configs/full/50_diffusion.yaml`; held-out real
+# captures: `bench/bench_stage2_accuracy.py`).
 
 # %%
 import json
@@ -49,6 +62,7 @@ from egoego_lib.eval.metrics import PAPER_METRICS, apd
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
     Stage2EvalConfig,
+    best_of_n_curve,
     evaluate_stage2,
     head_error_over_time,
     method_name,
@@ -61,8 +75,12 @@ from egoego_lib.models import SamplerConfig, num_parameters
 from egoego_lib.motion import load_clips
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
+from egoego_lib.pipeline.diffusion_views import noised_bodies, reverse_process
 from egoego_lib.train import cached_run, load_run, load_training_data, resolve_config
 from egoego_lib.viz import plot_skeleton
+from egoego_lib.viz.diagrams import denoiser_figure
+from egoego_lib.viz.filmstrip import plot_filmstrip
+from egoego_lib.viz.representation import representation_figure
 from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
@@ -79,6 +97,9 @@ tradeoff_clips = 2  # evaluation clips the sampler comparison runs on (DDPM-1000
 train_steps = {}  # e.g. {"diffusion": 3000}: override the profile's optimiser steps
 run_root = "outputs/runs"  # cache of trained runs, keyed by config and data
 run_dirs = {}  # e.g. {"diffusion": "outputs/runs/full_diffusion"}: use these trained runs, do not train
+diffusion_train_steps = 0  # > 0: train both diffusion models for this many steps (0: the profile's)
+process_steps = [999, 900, 700, 500, 300, 100, 0]  # diffusion steps shown in section 7
+temperature = -1.0  # initial-noise scale of the head-relative sampler; < 0: the default (see section 6)
 seed = 0
 
 # %%
@@ -87,8 +108,9 @@ figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, 
 out.mkdir(parents=True, exist_ok=True)
 KINDS = ("diffusion", "avatarposer", "kinpoly_head")
 OFFICIAL = "diffusion_official"  # the same diffusion model in the release's representation
+steps_of = {**train_steps, **({"diffusion": diffusion_train_steps} if diffusion_train_steps > 0 else {})}
 configs = {
-    k: resolve_config(k, profile, data=train_data, holdout=holdout, steps=train_steps.get(k), seed=seed)
+    k: resolve_config(k, profile, data=train_data, holdout=holdout, steps=steps_of.get(k), seed=seed)
     for k in KINDS
 }
 configs[OFFICIAL] = resolve_config(
@@ -96,7 +118,7 @@ configs[OFFICIAL] = resolve_config(
     profile,
     data=train_data,
     holdout=holdout,
-    steps=train_steps.get("diffusion"),
+    steps=steps_of.get("diffusion"),
     seed=seed,
     representation="official",
 )
@@ -105,22 +127,26 @@ configs[OFFICIAL] = resolve_config(
 # ## 1. Two representations of a body under a head
 #
 # **`official`** (the release): a 120-frame window is written as global joint positions and rotations in
-# the frame of its *first* head pose (yaw removed, head x, y moved to the origin), and the 66 position dims
-# are min-max normalized to [-1, 1] over the training windows, with every predicted x0 clamped to that
+# the frame of its *first* head pose (yaw removed, head x, y moved to the origin), 198 numbers per frame
+# (22 positions x 3 + 22 rotations x 6, a rotation as its first two matrix columns). The 66 position dims
+# are min-max normalized to [-1, 1] over the training windows, and every predicted x0 is clamped to that
 # range. The head the model is given is 9 of the 198 numbers it predicts; nothing makes it reproduce them,
 # and a window that travels further (or faster) than any training window is cut by the clamp.
 #
 # **`head_relative`** (this workbook's default): every frame of the body is written *relative to the head
 # at that frame*, `Rz(-yaw) (p_j - p_head)`, and rotations as `Rz(-yaw) R_j`, with one yaw per window (the
-# heading at its first frame). The condition is 15 numbers per frame that do not depend on where the motion
-# happens: the head's displacement since the window's first frame and its height, its velocity, its 6D
-# rotation and its angular velocity. Both are z-scored, nothing is clamped. Decoding hangs the body on the
-# given head, so **the head is reproduced by construction** (T_head = O_head = 0 from a ground-truth head):
-# this is our choice among construction, guidance and inpainting, because it costs nothing at sampling
-# time and cannot drift with the length of the video. What the model has to learn is only the body *under*
-# the head, a ball of about a metre whatever the speed.
+# heading at its first frame). The condition is a separate set of 15 numbers per frame that do not depend
+# on where the motion happens: the head's displacement since the window's first frame and its height, its
+# velocity, its 6D rotation and its angular velocity. Both are z-scored, nothing is clamped. Decoding hangs
+# the body on the given head, so **the head is reproduced by construction** (T_head = O_head = 0 from a
+# ground-truth head): this is our choice among construction, guidance and inpainting, because it costs
+# nothing at sampling time and cannot drift with the length of the video. What the model has to learn is
+# only the body *under* the head, a ball of about a metre whatever the speed.
 #
-# The property: the same window translated by 100 m and turned by any yaw gives the same numbers.
+# The figure takes one window, moved 100 m away and turned, through both: in the world the body is far from
+# the origin; the release's axes bring its *first* frame back (later frames still travel); the head-relative
+# numbers keep every frame's body under its own head. The property: the same window translated by 100 m and
+# turned by any yaw gives the same numbers.
 
 # %%
 clips = load_clips(eval_data, eval_split)
@@ -137,8 +163,9 @@ def encode(joints, rotations):
 
 
 (x0, c0), (x1, c1) = encode(probe.joints, probe.rotations), encode(moved_joints, moved_rotations)
-print(f"{probe.name}: body differs by {np.abs(x0 - x1).max():.1e}, condition by {np.abs(c0 - c1).max():.1e}")
-assert np.abs(x0 - x1).max() < 1e-4 and np.abs(c0 - c1).max() < 1e-4
+invariance = (float(np.abs(x0 - x1).max()), float(np.abs(c0 - c1).max()))
+print(f"{probe.name}: body differs by {invariance[0]:.1e}, condition by {invariance[1]:.1e}")
+figs.show(representation_figure(moved_joints, moved_rotations), "representation")
 
 # %% [markdown]
 # The training data: clips cut into 120-frame windows (the tiny profile starts one every 30 frames), with
@@ -155,13 +182,40 @@ for k in ("diffusion", OFFICIAL):
     )
 
 # %% [markdown]
-# ## 2. Training: one loop for every model
+# ## 2. The model: a denoiser inside a diffusion process
 #
-# The diffusion model (cosine schedule, 1000 steps, EMA; the release predicts x0, the head-relative model
-# predicts v and gets a condition encoder) and the two regressors are trained by the same loop, with the
-# same frame-difference loss term (not in the release); a run is cached under `outputs/runs/` by a hash of
-# its config and data, so a second execution loads it. The curves are the training losses (in the
-# normalized space; the diffusion loss is averaged over all noise levels, so it is not comparable with the
+# **Forward process.** Training takes a real window `x0` (120 x 198, normalized) and a diffusion step
+# `t` in 0..999 drawn at random, and mixes in Gaussian noise: `x_t = sqrt(a_t) x0 + sqrt(1 - a_t) eps`,
+# where `a_t` (the product of `1 - beta_s` up to `t`) falls from 1 to nearly 0 along the cosine schedule.
+# At `t = 999` almost nothing of the body is left (section 7 shows it).
+#
+# **The denoiser** (the paper's Fig. 3, drawn below from the trained run's config) sees `x_t`, the head
+# condition and `t`, and estimates the clean window. Conditioning is by **concatenation**: each frame's
+# noisy 198 numbers and its condition numbers go side by side into one linear layer; the diffusion step
+# becomes an extra token in front; a stack of self-attention layers lets every frame look at every other.
+# The release predicts `x0` directly and conditions on the 198-d vector with the clean head dims and
+# fresh noise everywhere else; the default head-relative model predicts `v = sqrt(a_t) eps - sqrt(1 - a_t) x0`
+# (from which `x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v`) and also feeds its 15-d condition through a small MLP.
+# **Loss:** L1 between the estimated and the true `x0` (plus the same on frame-to-frame differences, not
+# in the release).
+#
+# **Sampling** runs the process backwards from pure noise. DDPM (the paper) takes all 1000 steps: at each,
+# estimate `x0`, then draw `x_{t-1}` from the Gaussian posterior `q(x_{t-1} | x_t, x0)`. DDIM (Song et al.
+# 2021; not in the paper) jumps over steps deterministically: with `eps = (x_t - sqrt(a_t) x0) / sqrt(1 - a_t)`,
+# `x_{t'} = sqrt(a_t') x0 + sqrt(1 - a_t') eps` for the next visited step `t' < t`, so 50 network
+# evaluations replace 1000.
+
+# %%
+figs.show(denoiser_figure(configs["diffusion"].model), "denoiser", paper="Fig. 3: the conditional denoiser")
+
+# %% [markdown]
+# ## 3. Training: one loop for every model
+#
+# The diffusion model (cosine schedule, 1000 steps, EMA: the weights used for sampling are a running
+# average of the trained ones) and the two regressors are trained by the same loop, with the same
+# frame-difference loss term (not in the release); a run is cached under `outputs/runs/` by a hash of its
+# config and data, so a second execution loads it. The curves are the training losses (in the normalized
+# space; the diffusion loss is averaged over all noise levels, so it is not comparable with the
 # regressors').
 
 # %%
@@ -183,7 +237,7 @@ size_rows = [
 display(Markdown(markdown_table(["model", "parameters", "steps", "batch", "representation"], size_rows)))
 
 # %% [markdown]
-# ## 3. Does the body follow the head it is given?
+# ## 4. Does the body follow the head it is given?
 #
 # The whole of the longest evaluation clip, through the sliding-window sampler, from its ground-truth head:
 # the distance between the predicted head joint and the given head, frame by frame.
@@ -207,62 +261,9 @@ ax.set(
 )
 ax.legend()
 figs.show(fig, "head_error")
-assert head_err["diffusion"].max() < 1e-3, "the head-relative decoding reproduces the given head exactly"
 
 # %% [markdown]
-# ## 4. Several bodies for one head trajectory
-#
-# The model is generative: the same head trajectory gives different, plausible bodies (the head is shared,
-# the legs and arms are not). APD is the mean distance between samples (mm).
-
-# %%
-clip = long_clip
-gt = clip.slice(0, min(120, clip.num_frames))
-predictor = Stage2Predictor(loaded["diffusion"], Stage2Options(sampler=SamplerConfig("ddim", 50)))
-body = predictor.predict(*head_of(gt), num_samples=samples, seed=seed)
-diversity = apd(body.joints)
-print(f"{clip.name}: {samples} samples, APD = {diversity:.1f} mm")
-
-# %%
-frame = len(gt.joints) // 2
-fig = plt.figure(figsize=(10, 3.5))
-ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-plot_skeleton(ax3, gt.joints[frame], color="k", label="ground truth")
-for i in range(min(samples, 4)):
-    plot_skeleton(ax3, body.joints[i, frame], color=f"C{i}", set_limits=False)
-ax3.set_title(f"frame {frame}: GT (black) and 4 samples")
-ax = fig.add_subplot(1, 2, 2)
-ax.plot(gt.joints[:, 7, 2], "k", lw=2, label="GT left ankle")
-ax.plot(body.joints[:, :, 7, 2].T, lw=1)
-ax.set(xlabel="frame", ylabel="height (m)", title="left-ankle height: GT and samples")
-ax.legend()
-figs.show(fig, "samples", paper="Fig. 1 (c): several bodies for one head trajectory")
-
-# %% [markdown]
-# ## 5. Sampler speed against accuracy
-#
-# The paper samples with ancestral DDPM over all 1000 steps (one denoiser call each); DDIM with k steps
-# (a deviation the paper does not use) reuses the same trained model with k calls. Measured on the first
-# `tradeoff_clips` evaluation clips with `tradeoff_samples` draws each (DDPM-1000 takes seconds per window
-# on a CPU).
-
-# %%
-samplers = [SamplerConfig("ddpm"), *(SamplerConfig("ddim", k) for k in ddim_steps)]
-eval_clips = [c for c in clips if c.num_frames >= 4][:tradeoff_clips]
-tradeoff = sampler_tradeoff(
-    loaded["diffusion"], eval_clips, samplers, samples=tradeoff_samples, seed=seed, repeats=1
-)
-cols = ["sampler", "evaluations", "seconds_per_window", *PAPER_METRICS]
-display(Markdown(markdown_table(cols, [[r[c] for c in cols] for r in tradeoff], ".3f")))
-fig, ax = plt.subplots(figsize=(5, 3))
-ax.scatter([r["seconds_per_window"] for r in tradeoff], [r["MPJPE"] for r in tradeoff])
-for r in tradeoff:
-    ax.annotate(r["sampler"], (r["seconds_per_window"], r["MPJPE"]))
-ax.set(xscale="log", xlabel="seconds per 120-frame window (1 sample)", ylabel="MPJPE (mm)")
-figs.show(fig, "sampler_tradeoff")
-
-# %% [markdown]
-# ## 6. Table 3: ground-truth head -> body
+# ## 5. Table 3: ground-truth head -> body
 #
 # Every clip of the evaluation set, first 120 frames (the paper's protocol) and whole clips (sliding
 # windows of 120 frames overlapping by 10). Single-sample numbers are the mean over the draws;
@@ -289,6 +290,182 @@ display(
 )
 dist = {c.name: np.linalg.norm(c.joints[-1, HEAD, :2] - c.joints[0, HEAD, :2]) for c in clips}
 print("head displacement over each whole clip (m):", {k: round(float(v), 1) for k, v in dist.items()})
+methods = {k: method_name(loaded[k], set()) for k in loaded}
+showcase_name = min(per_clip[methods["diffusion"]], key=lambda c: per_clip[methods["diffusion"]][c]["MPJPE"])
+display(
+    Markdown(
+        f"The clip the default model follows best is **{showcase_name}** "
+        f"(MPJPE {per_clip[methods['diffusion']][showcase_name]['MPJPE']:.0f} mm): sections 6 and 7 use it."
+    )
+)
+
+# %% [markdown]
+# ## 6. A clip the model follows, and several bodies for its head
+#
+# The first 120 frames of that clip from its ground-truth head: the head each model was given (black)
+# against the head of the body it generated. The `official` model is only *asked* to reproduce the head
+# (it is a soft condition, 9 of the 198 numbers it denoises); the default one decodes its body under the
+# given head, so its curve lies on the black one.
+
+# %%
+clip = next(c for c in clips if c.name == showcase_name)
+gt = clip.slice(0, min(120, clip.num_frames))
+sampler = SamplerConfig("ddim", 50, temperature=None if temperature < 0 else temperature)
+bodies = {
+    k: Stage2Predictor(loaded[k], Stage2Options(sampler=sampler)).predict(*head_of(gt), 1, seed=seed)
+    for k in ("diffusion", OFFICIAL)
+}
+fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+tt = np.arange(gt.num_frames) / gt.fps
+ax[0].plot(*gt.joints[:, HEAD, :2].T, "k-", lw=3, label="given head")
+ax[1].plot(tt, gt.joints[:, HEAD, 2], "k-", lw=3, label="given head")
+for i, (k, b) in enumerate(bodies.items()):
+    h = b.joints[0, :, HEAD]
+    label = f"generated head, {loaded[k].config.data.representation}"
+    ax[0].plot(*h[:, :2].T, f"C{i}--", label=label)
+    ax[1].plot(tt, h[:, 2], f"C{i}--", label=label)
+ax[0].set(xlabel="x (m)", ylabel="y (m)", title=f"{clip.name}: head, top view")
+ax[0].set_aspect("equal", adjustable="datalim")
+ax[1].set(xlabel="time (s)", ylabel="head height (m)", title="head height")
+ax[1].legend(fontsize=8)
+figs.show(fig, "showcase_head")
+
+# %% [markdown]
+# The model is generative: the same head trajectory gives different, plausible bodies. The head is the
+# condition every draw shares (exactly, in the default representation); the legs and arms are not. APD is
+# the mean distance between samples (mm). The sampler starts from noise scaled by a temperature (1 = a true
+# sample, as the release; the head-relative default is 0.3, closer to the most likely body: the `temperature`
+# parameter changes it).
+
+# %%
+predictor = Stage2Predictor(loaded["diffusion"], Stage2Options(sampler=sampler))
+body = predictor.predict(*head_of(gt), num_samples=samples, seed=seed)
+diversity = apd(body.joints)
+print(f"{clip.name}: {samples} samples, APD = {diversity:.1f} mm")
+
+# %%
+frame = len(gt.joints) // 2
+fig = plt.figure(figsize=(10, 3.5))
+ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+plot_skeleton(ax3, gt.joints[frame], color="k", label="ground truth")
+for i in range(min(samples, 4)):
+    plot_skeleton(ax3, body.joints[i, frame], color=f"C{i}", set_limits=False)
+ax3.set_title(f"frame {frame}: GT (black) and 4 samples")
+ax = fig.add_subplot(1, 2, 2)
+ax.plot(gt.joints[:, 7, 2], "k", lw=2, label="GT left ankle")
+ax.plot(body.joints[:, :, 7, 2].T, lw=1)
+ax.set(xlabel="frame", ylabel="height (m)", title="left-ankle height: GT and samples")
+ax.legend()
+figs.show(fig, "samples", paper="Fig. 1 (c): several bodies for one head trajectory")
+moments = np.linspace(0, gt.num_frames - 1, 6).astype(int)
+strip = [("ground truth", gt.joints[moments])] + [
+    (f"sample {i + 1}", body.joints[i, moments]) for i in range(min(samples, 3))
+]
+figs.show(
+    plot_filmstrip(strip, [f"{m / gt.fps:.1f} s" for m in moments], colors=["k", "C0", "C1", "C2"]),
+    "samples_filmstrip",
+)
+
+# %% [markdown]
+# ## 7. One window through the diffusion process
+#
+# Top row: the forward process, the clip's true window noised to step `t` and decoded (what training
+# shows the network). Below: the network's estimate of `x0` along the reverse process, from pure noise at
+# `t = 999` to the sample at `t = 0`, for the paper's DDPM-1000 and for DDIM-50 (the same trained model).
+# Each cell is the window's middle frame from the side. The rough pose is decided in the first, noisiest
+# steps; the last ones only refine it.
+
+# %%
+mid = gt.num_frames // 2
+process_predictor = Stage2Predictor(loaded["diffusion"])
+forward = noised_bodies(process_predictor, gt, process_steps, seed=seed)
+reverse = {
+    label: reverse_process(process_predictor, gt, s, process_steps, seed=seed)
+    for label, s in (("DDPM-1000", SamplerConfig("ddpm")), ("DDIM-50", SamplerConfig("ddim", 50)))
+}
+process_rows = [("forward x_t", np.stack([forward[t][mid] for t in process_steps]))]
+for label, seen in reverse.items():
+    process_rows.append((f"{label}: x0 estimate", np.stack([seen[t][mid] for t in seen])))
+figs.show(
+    plot_filmstrip(
+        process_rows,
+        [f"t = {t}" for t in process_steps],
+        colors=["0.5", "C0", "C1"],
+        view_from=gt.joints[mid],
+    ),
+    "diffusion_process",
+)
+print("steps DDIM-50 shows (the visited step nearest each column):", list(reverse["DDIM-50"]))
+
+# %% [markdown]
+# ## 8. What best of N buys
+#
+# The paper's Table 3 reports EgoEgo as the best of 200 samples per sequence, picked by their error against
+# the ground truth: an oracle nobody has at test time. Here, per evaluation clip, the MPJPE of the best of
+# the first N draws, averaged over clips, against N; the regressors give one answer, drawn as lines.
+
+# %%
+curves = {
+    k: best_of_n_curve(Stage2Predictor(loaded[k], Stage2Options(sampler=sampler)), clips, samples, seed=seed)
+    for k in ("diffusion", OFFICIAL)
+}
+fig, ax = plt.subplots(figsize=(6, 3.5))
+n_axis = np.arange(1, samples + 1)
+for i, (k, c) in enumerate(curves.items()):
+    ax.plot(n_axis, c.mean(0), f"C{i}o-", label=f"diffusion, {loaded[k].config.data.representation}")
+for i, k in enumerate(("avatarposer", "kinpoly_head")):
+    ax.axhline(results[methods[k]]["MPJPE"], color=f"C{i + 2}", ls="--", label=f"{methods[k]} (one answer)")
+ax.set(xlabel="N (draws per clip)", ylabel="MPJPE of the best draw (mm)", title="best of N (oracle)")
+ax.legend(fontsize=7)
+figs.show(fig, "best_of_n")
+gains = {loaded[k].config.data.representation: c.mean(0)[0] - c.mean(0)[-1] for k, c in curves.items()}
+display(
+    Markdown(
+        f"Going from one draw to the best of {samples} lowers MPJPE by "
+        + " and ".join(f"{v:.1f} mm ({k})" for k, v in gains.items())
+        + f"; the diffusion model's APD on the showcase clip is {diversity:.0f} mm at this temperature. "
+        "An oracle can only pick among draws that differ."
+    )
+)
+
+# %% [markdown]
+# ## 9. Sampler speed against accuracy
+#
+# The paper samples with ancestral DDPM over all 1000 steps (one denoiser call each); DDIM with k steps
+# (a deviation the paper does not use) reuses the same trained model with k calls. Measured on the first
+# `tradeoff_clips` evaluation clips with `tradeoff_samples` draws each (DDPM-1000 takes seconds per window
+# on a CPU).
+
+# %%
+samplers = [SamplerConfig("ddpm"), *(SamplerConfig("ddim", k) for k in ddim_steps)]
+eval_clips = [c for c in clips if c.num_frames >= 4][:tradeoff_clips]
+tradeoff = sampler_tradeoff(
+    loaded["diffusion"], eval_clips, samplers, samples=tradeoff_samples, seed=seed, repeats=1
+)
+cols = ["sampler", "evaluations", "seconds_per_window", *PAPER_METRICS]
+display(Markdown(markdown_table(cols, [[r[c] for c in cols] for r in tradeoff], ".3f")))
+fig, ax = plt.subplots(figsize=(5, 3))
+ax.scatter([r["seconds_per_window"] for r in tradeoff], [r["MPJPE"] for r in tradeoff])
+for r in tradeoff:
+    ax.annotate(r["sampler"], (r["seconds_per_window"], r["MPJPE"]))
+ax.set(xscale="log", xlabel="seconds per 120-frame window (1 sample)", ylabel="MPJPE (mm)")
+figs.show(fig, "sampler_tradeoff")
+fast = {r["sampler"]: r for r in tradeoff}
+speedup = (
+    fast["DDPM-1000"]["seconds_per_window"] / fast["DDIM-50"]["seconds_per_window"]
+    if "DDIM-50" in fast
+    else None
+)
+if "DDIM-50" in fast:
+    ddpm, ddim = fast["DDPM-1000"], fast["DDIM-50"]
+    display(
+        Markdown(
+            f"DDIM-50 is {speedup:.0f}x faster than DDPM-1000 here; its MPJPE is "
+            f"{ddim['MPJPE']:.0f} mm against {ddpm['MPJPE']:.0f} mm and its acceleration "
+            f"{ddim['Accel']:.1f} against {ddpm['Accel']:.1f} (on {len(eval_clips)} clips, "
+            f"{tradeoff_samples} draws each: small differences are noise)."
+        )
+    )
 
 # %% [markdown]
 # ## Reproduced vs paper
@@ -300,7 +477,6 @@ print("head displacement over each whole clip (m):", {k: round(float(v), 1) for 
 
 # %%
 display(Markdown(table3_markdown(results)))
-methods = {k: method_name(loaded[k], set()) for k in loaded}
 diff = results[methods["diffusion"]]
 best = oracle_name(methods["diffusion"], samples)
 baseline = min(results[methods[k]]["MPJPE"] for k in ("avatarposer", "kinpoly_head"))
@@ -308,15 +484,60 @@ verdict = "below" if diff["MPJPE"] < baseline else "not below"
 display(
     Markdown(
         f"Single-sample diffusion MPJPE {diff['MPJPE']:.1f} mm is **{verdict}** the best baseline's "
-        f"{baseline:.1f} mm on `{eval_data}:{eval_split}` (first 120 frames)."
+        f"{baseline:.1f} mm on `{eval_data}:{eval_split}` (first 120 frames); its best of {samples} is "
+        f"{results[best]['MPJPE']:.1f} mm."
     )
 )
-fast = {r["sampler"]: r for r in tradeoff}
-speedup = (
-    fast["DDPM-1000"]["seconds_per_window"] / fast["DDIM-50"]["seconds_per_window"]
-    if "DDIM-50" in fast
-    else None
-)
+
+# %% [markdown]
+# ## Summary
+#
+# * The default stage-2 representation is head-relative: the body is learned under the head, the head
+#   is reproduced exactly (sections 4 and 6), and nothing depends on where the motion happens or how far it
+#   goes. The release's representation stays available as `official` (`egoego train --representation
+#   official`) and is evaluated beside it.
+# * The model is a denoiser trained to undo Gaussian noise at every level; sampling runs that backwards
+#   (section 7). DDIM-50 needs 20x fewer denoiser calls than the paper's DDPM-1000; section 9 shows what
+#   it costs.
+# * Every stage-2 model gets the same data, augmentation (mirror, speed, yaw), loss terms and steps; the
+#   table in section 3 gives their sizes. The paper's denoiser (the `paper` preset, ~11 M parameters) is
+#   what the `full` profile trains.
+# * The diffusion model draws several different bodies for one head trajectory (APD); the best-of-N oracle
+#   is what the paper's Table 3 reports for EgoEgo (N = 200), so the single-sample row is the honest one
+#   (section 8 shows how much the oracle adds).
+# * `egoego body HEAD.npz --run default` uses the shipped weights trained on real captures
+#   (`weights/stage2_diffusion/PROVENANCE.md`); held-out numbers: `bench/bench_stage2_accuracy.py`.
+
+# %% [markdown]
+# ## Try this
+#
+# * `papermill notebooks/50_diffusion.ipynb outputs/try/50_temperature.ipynb -p out_dir outputs/try/50_temperature -p temperature 1.0`:
+#   true samples instead of the default's 0.3. The samples spread (APD grows several-fold), the
+#   single-draw MPJPE of sections 6 and 8 rises, and the best-of-N curve falls more steeply: diversity
+#   and single-sample accuracy pull against each other, and the oracle profits from diversity.
+# * `papermill notebooks/50_diffusion.ipynb outputs/try/50_train_split.ipynb -p out_dir outputs/try/50_train_split -p eval_split train`:
+#   Table 3 on the clips the models were trained on. Every model looks far better than on the unseen clips:
+#   the gap is how much of it is memorization, on 13 training clips.
+# * `papermill notebooks/50_diffusion.ipynb outputs/try/50_steps.ipynb -p out_dir outputs/try/50_steps -p diffusion_train_steps 3000`:
+#   train both diffusion models three times longer (a few more minutes; the baselines keep their steps, so
+#   the comparison is no longer at equal steps). The training curve goes further down; watch whether the
+#   unseen clips' MPJPE follows it.
+
+# %% [markdown]
+# ## Checks
+#
+# What this run must satisfy, and its key numbers for the reproduction summary; nothing to learn here.
+
+# %%
+assert invariance[0] < 1e-4 and invariance[1] < 1e-4, "the head-relative numbers depend on place or heading"
+assert head_err["diffusion"].max() < 1e-3, "the head-relative decoding reproduces the given head exactly"
+assert np.abs(bodies["diffusion"].joints[0, :, HEAD] - gt.joints[:, HEAD]).max() < 1e-6
+assert np.abs(forward[0] - gt.joints).max() < 0.05, "step 0 of the forward process is the data itself"
+assert all(list(seen) == sorted(seen, reverse=True) for seen in reverse.values())
+assert all(np.all(np.diff(c, axis=1) <= 0) for c in curves.values()), "best of N never rises with N"
+assert results[best]["MPJPE"] <= diff["MPJPE"] + 1e-9  # an oracle never loses to the mean
+assert diversity > 1.0, "the diffusion model should draw different bodies for one head"
+assert speedup is None or speedup > 5, "DDIM-50 makes 20x fewer denoiser calls than DDPM-1000"
 record_figures(
     out,
     **{f"{m}_{k}": results[methods[k]][m] for k in loaded for m in PAPER_METRICS},
@@ -324,25 +545,8 @@ record_figures(
     head_error_mean_mm={k: float(e.mean()) for k, e in head_err.items()},
     APD_mm=diversity,
     samples=samples,
+    showcase_clip=showcase_name,
+    best_of_n_mpjpe={k: [round(float(v), 2) for v in c.mean(0)] for k, c in curves.items()},
     ddpm_seconds_per_window=fast["DDPM-1000"]["seconds_per_window"],
     ddim50_speedup=speedup,
 )
-assert results[best]["MPJPE"] <= diff["MPJPE"] + 1e-9  # an oracle never loses to the mean
-assert diversity > 1.0, "the diffusion model should draw different bodies for one head"
-assert speedup is None or speedup > 5, "DDIM-50 makes 20x fewer denoiser calls than DDPM-1000"
-
-# %% [markdown]
-# ## Summary
-#
-# * The default stage-2 representation is head-relative: the body is learned under the head, the head
-#   is reproduced exactly (section 3), and nothing depends on where the motion happens or how far it goes.
-#   The release's representation stays available as `official` (`egoego train --representation official`)
-#   and is evaluated beside it.
-# * Every stage-2 model gets the same data, augmentation (mirror, speed, yaw), loss terms and steps; the
-#   table in section 2 gives their sizes. The paper's denoiser (the `paper` preset, ~11 M parameters) is
-#   what the `full` profile trains.
-# * The diffusion model draws several different bodies for one head trajectory (APD); the best-of-N oracle
-#   is what the paper's Table 3 reports for EgoEgo (N = 200), so the single-sample row is the honest one.
-# * DDIM-50 needs 20x fewer denoiser calls than the paper's DDPM-1000; section 5 shows what it costs.
-# * `egoego body HEAD.npz --run default` uses the shipped weights trained on real captures
-#   (`weights/stage2_diffusion/PROVENANCE.md`); held-out numbers: `bench/bench_stage2_accuracy.py`.

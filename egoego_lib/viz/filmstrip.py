@@ -1,8 +1,8 @@
 """Skeleton filmstrips: rows of 2D stick figures, one row per motion (a method, a diffusion step, ...) and
 one column per moment, as the paper's qualitative figures (Fig. 5) lay them out.
 
-Every pose is drawn from the side: projected on the vertical plane that faces the first row's first pose
-(its hips' left-right axis is the viewing direction), each centred on its own pelvis so the cells line up,
+Every pose is drawn from the side: projected on the vertical plane that faces one reference pose (by
+default the first row's first; its hips' left-right axis is the viewing direction), each centred on its own pelvis so the cells line up,
 with the floor (z = 0) as a grey line. Left limbs are drawn in the row's colour, right limbs darker.
 """
 
@@ -38,15 +38,18 @@ def plot_filmstrip(
     colors: Sequence[str] | None = None,
     cell: float = 1.3,
     title: str | None = None,
+    view_from: Float[Array, "22 3"] | None = None,
 ) -> Figure:
     """A grid of side-view skeletons: ``rows`` of (label, poses ``(N, 22, 3)``), the same N for every row,
-    titled per column. Returns the figure (show it with ``Figures.show``)."""
+    titled per column. The view faces ``view_from`` (default: the first row's first pose). Returns the
+    figure (show it with ``Figures.show``)."""
     if not rows:
         raise ValueError("a filmstrip needs at least one row")
     n = len(column_titles)
     for label, poses in rows:
         assert_shape(f"filmstrip row {label!r}", np.asarray(poses), (n, NUM_JOINTS, 3))
-    forward, up = side_axes(np.asarray(rows[0][1][0], dtype=np.float64))
+    reference = rows[0][1][0] if view_from is None else view_from
+    forward, up = side_axes(np.asarray(reference, dtype=np.float64))
     heights = [np.asarray(p)[..., 2] for _, p in rows]
     top = max(1.9, float(max(h.max() for h in heights)) + 0.1)
     bottom = min(-0.05, float(min(h.min() for h in heights)) - 0.05)
