@@ -40,6 +40,8 @@
 # puts beside the paper's other tables.
 
 # %%
+from pathlib import Path
+
 import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
@@ -141,7 +143,11 @@ print(f"{video.shape[2]} x {video.shape[1]} px, {len(video)} frames at {FPS:.0f}
 #
 # Both read the same flow features as HeadNet and are trained, through the same training loop, on the
 # same ARES sequences as HeadNet, with their ground-truth bodies as targets: **paired video + body**, which
-# EgoEgo never needs. The windows of the test motions are left out. Both predict a body that does not know
+# EgoEgo never needs. Like HeadNet's, their training sequences leave out the frames of the clips that the
+# test sequences show, but keep other frames of the same clips; the stage-2 model leaves those clips out
+# whole (the cell below lists both). For a periodic clip such as the DeepMimic walk, other frames are the
+# same motion: on that sequence the baselines have seen what they are tested on and stage 2 has not (the
+# per-sequence table in section 6 shows what it does to the numbers). Both predict a body that does not know
 # where it stands or faces; its world path is integrated from the predicted velocities, from the start
 # that the protocol gives. The runs are cached like every other (`outputs/runs/<kind>-<hash>`): the first
 # run of this notebook trains them (a few minutes on 2 CPU cores), later runs load them.
@@ -182,6 +188,10 @@ table = [
     for name, (run, data) in parts.items()
 ]
 display(Markdown(markdown_table(("model", "trained on", "parameters", "steps", "training s"), table)))
+test_clips = {Path(r["source_clip"]).stem for r in chosen.rows}
+shared = sorted({Path(r["source_clip"]).stem for _, r in rows_trained} & test_clips)
+print(f"clips of the test sequences that HeadNet and the baselines train on (other frames): {shared}")
+print(f"clips held out of the stage-2 model whole: {sorted(models.diffusion.config.data.exclude)}")
 fig, ax = plt.subplots(figsize=(6.5, 3.2))
 for name, run in baselines.items():
     ax.plot([h["step"] for h in run.history], [h["loss"] for h in run.history], label=name)
@@ -334,6 +344,17 @@ json_path = write_json_atomic(out / PIPELINE_JSON, metrics)
 display(Markdown(table_notes(metrics)))
 for key in ("table1", "table5"):
     display(Markdown(render_table(key, metrics, protocol)))
+per_seq = metrics["_per_sequence"]
+names = {"EgoEgo": f"{protocol}/EgoEgo", **{b: f"{protocol}/{b}" for b in BASELINES}, "EE w/ GT": GT_HEAD}
+display(Markdown(f"MPJPE per sequence, mm ({protocol}): the means above average these"))
+display(
+    Markdown(
+        markdown_table(
+            ("sequence", *names),
+            [(k, *(f"{v[n]['MPJPE']:.0f}" for n in names.values())) for k, v in per_seq.items()],
+        )
+    )
+)
 print(f"written {json_path} ({metrics['_meta']['seconds']:.0f} s)")
 
 # %% [markdown]
@@ -351,12 +372,14 @@ print(f"written {json_path} ({metrics['_meta']['seconds']:.0f} s)")
 #
 # * `papermill notebooks/55_pipeline.ipynb outputs/try/55_pipeline_gt_free.ipynb -p protocol gt_free -p out_dir outputs/try/55_gt_free`:
 #   the figures without any ground truth. Every method now starts facing world −y, so a wrong first heading
-#   turns its whole path about the start: T_head grows with the distance walked, and a constant heading
-#   error of θ adds 2√2·sin(θ/2) to O_head (2.0 at 90°, 2.83 at a half turn).
-# * `papermill notebooks/55_pipeline.ipynb outputs/try/55_pipeline_seq.ipynb -p sequence 3 -p out_dir outputs/try/55_seq`:
-#   another test sequence (0-3: ARES-tiny's four, longest first). Acrobatics (a cartwheel, getting up from
-#   the floor) are where a head track says least about the body: compare the filmstrip rows there with the
-#   walk of sequence 0.
+#   turns its whole path about the start: T_head grows with the distance walked, and a heading error of θ
+#   alone gives O_head = 2√2·sin(θ/2) in every frame (2.0 at 90°, 2.83 at a half turn); the head-track
+#   figure's gt_free curve shows how much of its O_head is that.
+# * `papermill notebooks/55_pipeline.ipynb outputs/try/55_pipeline_walk.ipynb -p sequence 1 -p out_dir outputs/try/55_walk`:
+#   the walk (sequences 0-3 are ARES-tiny's four, longest first; 2 and 3 are getting up from the floor and a
+#   cartwheel). The baselines trained on other frames of this periodic walk (section 2), so on it they
+#   beat EgoEgo's body, whose stage 2 never saw a walk cycle of this clip; on the acrobatics of 2 and 3,
+#   where a head track says least about the body, compare how far each row strays from the grey truth.
 # * `papermill notebooks/55_pipeline.ipynb outputs/try/55_pipeline_samples.ipynb -p infer_samples 8 -p samples 4 -p out_dir outputs/try/55_samples`:
 #   more stage-2 draws. Tables 1 and 5 report the mean over draws (single-sample numbers), so they move
 #   little; the draws differ most where the head says least (the limbs), which `scene.html` shows.

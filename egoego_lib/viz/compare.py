@@ -94,7 +94,7 @@ def skeleton_filmstrip(
     reference: str | None = None,
     colors: Sequence[str] | None = None,
     box: float = 2.4,
-    cell: float = 1.9,
+    cell: float = 1.5,
     fps: float = FPS,
     elev: float = 12.0,
     azim: float = -60.0,
