@@ -35,7 +35,6 @@
 # after an oracle yaw alignment, so one sees what a ground-truth heading buys).
 
 # %%
-from dataclasses import replace
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -81,8 +80,9 @@ headnet_loss = "paper"  # HeadNet's training loss: "paper" (L1 terms) or "releas
 out = resolve(out_dir)
 figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
-config = resolve_config("headnet", profile, data=train_data or None, steps=train_steps, seed=seed)
-config = replace(config, model=replace(config.model, loss=headnet_loss))
+config = resolve_config(
+    "headnet", profile, data=train_data or None, steps=train_steps, seed=seed, headnet_loss=headnet_loss
+)
 dataset = ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
 print(f"model: d_model {config.model.d_model}, window {config.model.window} pairs, loss {config.model.loss}")
 print(f"features: {config.model.features}")

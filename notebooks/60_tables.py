@@ -164,7 +164,7 @@ print(
 #   are dominated by single sequences, and rankings between close numbers are noise. Table 3 here is
 #   data_tiny's held-out clips; one of them (a run) is faster than any training window. The default
 #   head-relative stage 2 reproduces the given head exactly and cannot be clamped; in the release's
-#   `official` representation the min-max normalization clamps such a clip (notebook 50, section 3, shows
+#   `official` representation the min-max normalization clamps such a clip (notebook 50, section 4, shows
 #   the head error over time of both). The stage-2 model of Tables 1 and 5 never saw a test motion:
 #   ARES-tiny's test sequences reuse data_tiny clips in an unseen room, so that model is trained without
 #   those clips (`video_stage2_config`; the cell below lists them), as HeadNet, GravityNet and the video

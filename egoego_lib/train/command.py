@@ -44,14 +44,20 @@ def resolve_config(
     stride: int | None = None,
     seed: int | None = None,
     representation: Literal["official", "head_relative"] | None = None,
+    headnet_loss: Literal["paper", "release"] | None = None,
 ) -> TrainConfig:
     """The profile's config with the given overrides (``None`` = keep the profile's value).
 
     ``data``: clip folders (stage 2, GravityNet) or ARES dataset folders (HeadNet: they replace the
     profile's datasets); ``holdout``: clip names (stage 2, GravityNet) or sequence ids (HeadNet);
-    ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet)."""
+    ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet); ``headnet_loss``:
+    HeadNet's loss (the paper's L1 terms or the release's squared L2 + quaternion)."""
     cfg = default_config(model, profile)
     d = cfg.data
+    if headnet_loss is not None:
+        if model != "headnet":
+            raise ValueError(f"headnet_loss applies to HeadNet, not {model}")
+        cfg = replace(cfg, model=replace(cfg.model, loss=headnet_loss))
     if representation is not None and not isinstance(d, DataConfig):
         raise ValueError(f"--representation applies to stage-2 models, not {model}")
     if isinstance(d, HeadDataConfig):

@@ -274,3 +274,14 @@ def test_profiles_resolve():
         assert TrainConfig.from_dict(tiny.to_dict()) == tiny
     with pytest.raises(ValueError, match="no training data"):
         load_training_data(default_config("diffusion", "full").data)
+
+
+def test_resolve_config_switches_headnet_to_the_release_loss_and_nothing_else():
+    from egoego_lib.train import resolve_config
+
+    paper = resolve_config("headnet", "tiny")
+    release = resolve_config("headnet", "tiny", headnet_loss="release")
+    assert paper.model.loss == "paper" and release.model.loss == "release"
+    assert resolve_config("headnet", "tiny", headnet_loss="paper") == paper  # the same run hash
+    with pytest.raises(ValueError, match="applies to HeadNet"):
+        resolve_config("diffusion", "tiny", headnet_loss="release")
