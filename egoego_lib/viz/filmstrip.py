@@ -4,6 +4,8 @@ one column per moment, as the paper's qualitative figures (Fig. 5) lay them out.
 Every pose is drawn from the side: projected on the vertical plane that faces one reference pose (by
 default the first row's first; its hips' left-right axis is the viewing direction), each centred on its own pelvis so the cells line up,
 with the floor (z = 0) as a grey line. Left limbs are drawn in the row's colour, right limbs darker.
+This shows poses (a diffusion step, a sample); to compare methods where they are in the world (a drift
+walks out of its cell), use :func:`egoego_lib.viz.compare.skeleton_filmstrip`.
 """
 
 from __future__ import annotations
