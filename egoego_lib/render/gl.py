@@ -129,8 +129,8 @@ class Renderer:
             self.ctx = moderngl.create_context(standalone=True, backend="egl")  # pyright: ignore[reportArgumentType]
         except Exception as e:  # moderngl raises plain Exceptions for a missing EGL
             raise RuntimeError(
-                f"could not create a headless EGL OpenGL context ({e}); Mesa's libEGL (llvmpipe) is needed, "
-                "see reference/TOOLCHAIN.md section 3"
+                f"could not create a headless EGL OpenGL context ({e}); Mesa's libEGL (llvmpipe) is needed: "
+                "on Debian/Ubuntu install libegl1 and libegl-mesa0 (no display or GPU is required)"
             ) from e
         self._programs: dict[tuple[bool, bool], Any] = {}  # moderngl.Program (imported lazily)
         self.tiles = max(1, int(tiles))
