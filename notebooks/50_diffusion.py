@@ -512,12 +512,14 @@ display(
 # ## Try this
 #
 # * `papermill notebooks/50_diffusion.ipynb outputs/try/50_temperature.ipynb -p out_dir outputs/try/50_temperature -p temperature 1.0`:
-#   true samples instead of the default's 0.3. The samples spread (APD grows several-fold), the
-#   single-draw MPJPE of sections 6 and 8 rises, and the best-of-N curve falls more steeply: diversity
-#   and single-sample accuracy pull against each other, and the oracle profits from diversity.
+#   true samples instead of the default's 0.3 (sections 6 and 8; Table 3 keeps the default). The samples
+#   spread (APD about three times larger), the first draw's MPJPE in section 8 hardly moves, and the
+#   best-of-N curve falls further: the oracle profits from diversity that a single sample does not.
 # * `papermill notebooks/50_diffusion.ipynb outputs/try/50_train_split.ipynb -p out_dir outputs/try/50_train_split -p eval_split train`:
-#   Table 3 on the clips the models were trained on. Every model looks far better than on the unseen clips:
-#   the gap is how much of it is memorization, on 13 training clips.
+#   Table 3 on the clips the models were trained on. Every model does better there than on the unseen
+#   clips, by very different amounts (AvatarPoser, a direct regressor, gains most; the release's
+#   representation least): the gap between the two runs is how much of each model's accuracy is memory of
+#   its handful of training clips, and why Table 3 is measured on clips no model has seen.
 # * `papermill notebooks/50_diffusion.ipynb outputs/try/50_steps.ipynb -p out_dir outputs/try/50_steps -p diffusion_train_steps 3000`:
 #   train both diffusion models three times longer (a few more minutes; the baselines keep their steps, so
 #   the comparison is no longer at equal steps). The training curve goes further down; watch whether the
