@@ -10,13 +10,17 @@ install``, CUDA toolkit matching your torch), download ``droid.pth``, and put th
 Without it, :class:`DroidSlamBackend` raises :class:`~egoego_lib.slam.base.BackendUnavailable` with
 these instructions; use the default ``colmap`` backend instead.
 
-Frames are fed as in DROID-SLAM's ``demo.py``: BGR, resized to about 384 x 512 pixels (a multiple
-of 8), intrinsics scaled accordingly; ``Droid.terminate`` returns every frame's camera -> world pose
-as ``[tx, ty, tz, qx, qy, qz, qw]`` (lietorch order, scalar last).
+Frames are fed as in DROID-SLAM's ``demo.py``: BGR, resized to about 384 x 512 pixels and cropped to
+a multiple of 8, as a ``(1, 3, H, W)`` uint8 tensor (the demo's ``image[None]``: DROID's frontend
+indexes the batch dimension), with ``[fx, fy, cx, cy]`` scaled to the resized image as a float32
+tensor; ``Droid.terminate`` gets the same stream again and returns every frame's camera -> world pose
+as ``[tx, ty, tz, qx, qy, qz, qw]`` (lietorch order, scalar last). ``tests/unit/test_slam_droid_contract.py``
+checks this against a stand-in ``droid`` module.
 
 :func:`droid_array_to_poses` reads such T x 7 arrays, e.g. the official EgoEgo release's precomputed
-files, which that release reads as **wxyz** (reference/EGOEGO_OFFICIAL.md section 6: likely a
-misreading); ``quat_order="wxyz"`` reproduces that reading.
+files, which that release reads as **wxyz** (likely a misreading: on its demo sequence that reading
+leaves a residual rotation against the ground truth, ``eval.paper_numbers.RELEASE_DEMO``);
+``quat_order="wxyz"`` reproduces that reading.
 """
 
 from __future__ import annotations
@@ -125,12 +129,16 @@ class DroidSlamBackend:
         h0, w0 = frames.shape[1:3]
         k = np.sqrt(cfg.pixels / (h0 * w0))
         h1, w1 = int(h0 * k), int(w0 * k)
-        intr = torch.as_tensor([K.fx * w1 / w0, K.fy * h1 / h0, K.cx * w1 / w0, K.cy * h1 / h0])
+        intr = torch.as_tensor(
+            [K.fx * w1 / w0, K.fy * h1 / h0, K.cx * w1 / w0, K.cy * h1 / h0], dtype=torch.float32
+        )
 
         def stream():
             for t, f in enumerate(frames):
                 img = cv2.resize(cv2.cvtColor(f, cv2.COLOR_RGB2BGR), (w1, h1))[: h1 - h1 % 8, : w1 - w1 % 8]
-                yield t, torch.as_tensor(img).permute(2, 0, 1), intr
+                image = torch.as_tensor(np.ascontiguousarray(img)).permute(2, 0, 1)[None]  # (1, 3, H, W)
+                assert image.shape == (1, 3, h1 - h1 % 8, w1 - w1 % 8) and image.dtype == torch.uint8
+                yield t, image, intr
 
         args = SimpleNamespace(
             **{k: v for k, v in cfg.__dict__.items() if k not in ("pixels", "quality")},
@@ -146,8 +154,10 @@ class DroidSlamBackend:
                 droid = Droid(args)
             droid.track(t, image, intrinsics=intrinsics)
         assert droid is not None
-        traj = droid.terminate(stream())
-        poses = droid_array_to_poses(np.asarray(traj), "xyzw")
+        traj = np.asarray(droid.terminate(stream()))
+        if traj.shape != (len(frames), 7):
+            raise RuntimeError(f"DROID-SLAM returned a {traj.shape} trajectory for {len(frames)} frames")
+        poses = droid_array_to_poses(traj, "xyzw")
         result, _ = build_result(
             [poses],
             self.name,
