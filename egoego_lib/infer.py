@@ -291,6 +291,34 @@ def _check_writable(out: Path) -> None:
         ) from None
 
 
+OUTPUT_MARGIN_BYTES = 64 * 2**20
+"""Free space kept beyond the outputs' estimate (summary, head track, body samples, the 3D page)."""
+
+
+def output_bytes_needed(video: str | Path | SlamInput) -> int:
+    """A generous estimate of what a run writes: the side-by-side video is a re-encoding of the input at
+    most its size, so the input file's size, plus :data:`OUTPUT_MARGIN_BYTES`."""
+    if isinstance(video, SlamInput):
+        return OUTPUT_MARGIN_BYTES
+    path = Path(video)
+    if path.is_dir():
+        path = path / "video.mp4"
+    return (path.stat().st_size if path.is_file() else 0) + OUTPUT_MARGIN_BYTES
+
+
+def _check_free_space(out: Path, video: str | Path | SlamInput) -> None:
+    need = output_bytes_needed(video)
+    where = out
+    while not where.exists() and where != where.parent:  # the folder may not exist yet: its disk does
+        where = where.parent
+    free = shutil.disk_usage(where).free
+    if free < need:
+        raise OSError(
+            f"{out}: {free / 2**30:.2f} GB free, and this run writes up to about {need / 2**30:.2f} GB (a "
+            "re-encoding of the input video and its results); free some space or pass another --out"
+        )
+
+
 def even_size(width: int, height: int, max_height: int) -> tuple[int, int]:
     """The video size: scaled down to at most ``max_height`` rows, both sides even (H.264 yuv420p)."""
     s = min(1.0, max_height / height)
@@ -396,6 +424,7 @@ def infer_video(
     staging: Path | None = None
     try:
         with stage("output"):
+            _check_free_space(out, video)
             _check_writable(out)
             for stale in out.glob(f"{STAGING_PREFIX}*"):
                 shutil.rmtree(stale, ignore_errors=True)  # an interrupted run's

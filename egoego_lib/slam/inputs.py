@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -156,6 +157,79 @@ def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
     return (np.stack(frames) if frames else np.zeros((0, h, w, 3), np.uint8)), fps
 
 
+@dataclass(frozen=True)
+class VideoStream:
+    """What ffmpeg's ``showinfo`` filter reports for every decoded frame of a video's first video stream."""
+
+    sizes: list[tuple[int, int]]
+    """(width, height) per frame, as coded (before any scaling)."""
+    pts: Float[Array, " T"]
+    """Presentation time per frame, seconds."""
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.sizes)
+
+
+_SHOWINFO = re.compile(r"\bpts_time:\s*(-?[0-9.]+).*?\bs:(\d+)x(\d+)")
+
+
+def probe_video(path: Path) -> VideoStream | None:
+    """Every frame's coded size and timestamp (one decoding pass with ffmpeg's ``showinfo``), or None when
+    ffmpeg cannot tell (then :func:`read_video_file` reports what is wrong with the file)."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostats", "-i", str(path)]
+    cmd += ["-map", "0:v:0", "-vf", "showinfo", "-f", "null", "-"]
+    try:
+        run = subprocess.run(cmd, capture_output=True, text=True, errors="replace", check=False)
+    except OSError:
+        return None
+    sizes, pts = [], []
+    for line in run.stderr.splitlines():
+        if "Parsed_showinfo" in line and " n:" in line:
+            m = _SHOWINFO.search(line)
+            if m:
+                pts.append(float(m.group(1)))
+                sizes.append((int(m.group(2)), int(m.group(3))))
+    return VideoStream(sizes, np.asarray(pts)) if sizes else None
+
+
+TIMING_TOLERANCE = 0.5
+"""A frame interval more than this share away from the median interval (a dropped, doubled or held frame)
+makes a video's timing variable: SLAM, HeadNet and stage 2 all assume one frame rate."""
+
+
+def check_video_stream(stream: VideoStream, path: Path) -> None:
+    """Refuse a video whose resolution changes mid-stream or whose frame timing varies, naming the frame
+    and the fix, before any frame is decoded for real."""
+    first = stream.sizes[0]
+    for i, size in enumerate(stream.sizes):
+        if size != first:
+            raise SlamInputError(
+                f"{path}: the resolution changes at frame {i} ({first[0]}x{first[1]} -> {size[0]}x{size[1]}); "
+                "one video needs one camera model: split it there or re-encode it at one size "
+                f"(ffmpeg -i {path.name} -vf scale={first[0]}:{first[1]} out.mp4, if the camera is the same)"
+            )
+    if stream.num_frames < 3:
+        return
+    dt = np.diff(stream.pts)
+    median = float(np.median(dt))
+    if median <= 0:
+        return
+    off = np.abs(dt - median) > TIMING_TOLERANCE * median
+    if off.any():
+        i = int(np.argmax(off))
+        raise SlamInputError(
+            f"{path}: variable frame timing: frame {i + 1} comes {1000 * dt[i]:.0f} ms after frame {i} "
+            f"(the median interval is {1000 * median:.1f} ms; {int(off.sum())} interval(s) differ by more "
+            f"than {100 * TIMING_TOLERANCE:.0f} %); re-encode it at a constant rate first: "
+            f"ffmpeg -i {path.name} -vf fps={1 / median:.3g} -fps_mode cfr out.mp4"
+        )
+
+
 def _ffmpeg_reason(text: str) -> str:
     """The line of an imageio-ffmpeg error that says what is wrong, without ffmpeg's version and build
     banner or imageio's guesses about how the file got damaged."""
@@ -239,6 +313,9 @@ def load_input(
         if source.suffix.lower() not in VIDEO_SUFFIXES:
             raise SlamInputError(f"{source}: not a video ({'/'.join(VIDEO_SUFFIXES)}) nor a folder")
         kind = "video"
+        stream = probe_video(source)
+        if stream is not None:
+            check_video_stream(stream, source)
         frames, video_fps = read_video_file(source)
     else:
         raise SlamInputError(f"{source}: no such file or folder")

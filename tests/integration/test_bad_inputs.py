@@ -677,6 +677,69 @@ def study_server_checks_the_host_header(tmp, mp):
     return Outcome(0, ", ".join(codes), ""), nothing
 
 
+# --- 9. video streams SLAM cannot take as they are (issue 14) --------------------------------------------
+def _ffmpeg(*args: str | Path) -> None:
+    import subprocess
+
+    import imageio_ffmpeg
+
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-y", *map(str, args)], check=True)
+
+
+def _testsrc(path: Path, size: str, seconds: float = 1.0, vf: str | None = None) -> Path:
+    extra = ["-vf", vf, "-fps_mode", "vfr"] if vf else []
+    _ffmpeg(
+        "-f",
+        "lavfi",
+        "-i",
+        f"testsrc=size={size}:rate=30",
+        "-t",
+        seconds,
+        *extra,
+        "-pix_fmt",
+        "yuv420p",
+        path,
+    )
+    return path
+
+
+@case(
+    "9 video streams",
+    2,
+    r"^error: input: \S+ab\.mp4: the resolution changes at frame \d+ \(128x96 -> 160x120\)",
+)
+def infer_resolution_changes_mid_stream(tmp, mp):
+    a, b = _testsrc(tmp / "a.ts", "128x96"), _testsrc(tmp / "b.ts", "160x120")
+    _ffmpeg("-i", f"concat:{a}|{b}", "-c", "copy", tmp / "ab.mp4")
+    result = run("infer", tmp / "ab.mp4", "--out", tmp / "out", "--fov", "70", "--no-progress")
+    return (
+        result,
+        lambda: None if files(tmp / "out") <= {"summary.json"} else pytest.fail(str(files(tmp / "out"))),
+    )
+
+
+@case("9 video streams", 2, r"^error: input: \S+vfr\.mp4: variable frame timing: frame 15 comes 300 ms after")
+def infer_variable_frame_timing(tmp, mp):
+    _testsrc(tmp / "vfr.mp4", "128x96", 2.0, "setpts='(N+if(gte(N,15),8,0))/30/TB'")
+    result = run("infer", tmp / "vfr.mp4", "--out", tmp / "out", "--fov", "70", "--no-progress")
+    return (
+        result,
+        lambda: None if files(tmp / "out") <= {"summary.json"} else pytest.fail(str(files(tmp / "out"))),
+    )
+
+
+@case(
+    "9 video streams", 2, r"^error: output: \S+out: 0\.00 GB free, and this run writes up to about 0\.06 GB"
+)
+def infer_without_the_disk_space_it_needs(tmp, mp):
+    import egoego_lib.infer as infer_mod
+
+    video = _testsrc(tmp / "ok.mp4", "128x96")
+    mp.setattr(infer_mod.shutil, "disk_usage", lambda p: SimpleNamespace(total=2**30, used=2**30, free=2**20))
+    result = run("infer", video, "--out", tmp / "out", "--fov", "70", "--no-progress")
+    return result, lambda: None if not (tmp / "out").exists() else pytest.fail("output folder created")
+
+
 # --- the test ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", list(CASES))
 def test_bad_input(name, tmp_path, monkeypatch, request):

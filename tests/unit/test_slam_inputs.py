@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -148,3 +149,30 @@ def test_droid_arrays_are_read_scalar_last_or_as_the_release_does():
     assert not np.allclose(misread, T)
     with pytest.raises(ValueError, match=r"\(T, 7\)"):
         droid_array_to_poses(np.zeros((3, 6)))
+
+
+def test_video_streams_with_one_size_and_steady_timing_pass_and_others_are_named():
+    from egoego_lib.slam.inputs import VideoStream, check_video_stream
+
+    rng = np.random.default_rng(0)
+    steady = np.cumsum(np.full(90, 1 / 30) + rng.uniform(-0.004, 0.004, 90))  # a camera's jitter
+    check_video_stream(VideoStream([(64, 48)] * 90, steady), Path("v.mp4"))
+    dropped = steady.copy()
+    dropped[40:] += 1 / 30  # one frame missing: a 67 ms interval
+    with pytest.raises(SlamInputError, match=r"frame 40 comes \d+ ms after frame 39 \(the median interval is 33\.\d ms"):
+        check_video_stream(VideoStream([(64, 48)] * 90, dropped), Path("v.mp4"))
+    sizes = [(64, 48)] * 50 + [(32, 24)] * 40
+    with pytest.raises(SlamInputError, match=r"resolution changes at frame 50 \(64x48 -> 32x24\)"):
+        check_video_stream(VideoStream(sizes, steady), Path("v.mp4"))
+
+
+def test_the_probe_reads_every_frame_of_a_video_this_package_wrote(tmp_path):
+    from egoego_lib.render.io import write_video
+    from egoego_lib.slam.inputs import probe_video
+
+    path = write_video(tmp_path / "v.mp4", textured(12), fps=30)
+    stream = probe_video(path)
+    assert stream is not None and stream.num_frames == 12 and set(stream.sizes) == {(64, 48)}
+    np.testing.assert_allclose(np.diff(stream.pts), 1 / 30, atol=1e-3)
+    (tmp_path / "junk.mp4").write_text("not a video")
+    assert probe_video(tmp_path / "junk.mp4") is None
