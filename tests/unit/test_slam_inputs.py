@@ -159,7 +159,9 @@ def test_video_streams_with_one_size_and_steady_timing_pass_and_others_are_named
     check_video_stream(VideoStream([(64, 48)] * 90, steady), Path("v.mp4"))
     dropped = steady.copy()
     dropped[40:] += 1 / 30  # one frame missing: a 67 ms interval
-    with pytest.raises(SlamInputError, match=r"frame 40 comes \d+ ms after frame 39 \(the median interval is 33\.\d ms"):
+    with pytest.raises(
+        SlamInputError, match=r"frame 40 comes \d+ ms after frame 39 \(the median interval is 33\.\d ms"
+    ):
         check_video_stream(VideoStream([(64, 48)] * 90, dropped), Path("v.mp4"))
     sizes = [(64, 48)] * 50 + [(32, 24)] * 40
     with pytest.raises(SlamInputError, match=r"resolution changes at frame 50 \(64x48 -> 32x24\)"):
