@@ -61,12 +61,19 @@ def npz_problem(e: BaseException, path: str | Path | None = None) -> str:
     return text or type(e).__name__
 
 
+def nearest_existing(path: Path) -> Path:
+    """``path`` if it exists, else its nearest existing parent: where a folder still to be created will
+    live (its permissions, its disk)."""
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
 def _probe(path: Path, folder: Path, option: str, fix: str) -> None:
     """Raise :class:`UserError` (naming ``option`` and ``path``) unless a file can be created in ``folder``
     (which may not exist yet): the test file goes into the nearest existing folder above it, and nothing
     is left behind."""
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
+    folder = nearest_existing(folder)
     if not folder.is_dir():
         raise UserError(f"{option} {path}: cannot write here ({folder} is a file, not a folder)", fix)
     try:
@@ -102,5 +109,6 @@ __all__ = [
     "check_writable_dir",
     "check_writable_file",
     "describe_os_error",
+    "nearest_existing",
     "npz_problem",
 ]

@@ -64,6 +64,7 @@ import tyro
 
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.conventions import FPS
+from egoego_lib.errors import nearest_existing
 from egoego_lib.export import FORMATS, ExportFormat, export_clip, export_name
 from egoego_lib.models import SamplerConfig, flow_features
 from egoego_lib.pipeline.infer import (
@@ -308,10 +309,7 @@ def output_bytes_needed(video: str | Path | SlamInput) -> int:
 
 def _check_free_space(out: Path, video: str | Path | SlamInput) -> None:
     need = output_bytes_needed(video)
-    where = out
-    while not where.exists() and where != where.parent:  # the folder may not exist yet: its disk does
-        where = where.parent
-    free = shutil.disk_usage(where).free
+    free = shutil.disk_usage(nearest_existing(out)).free  # the folder may not exist yet: its disk does
     if free < need:
         raise OSError(
             f"{out}: {free / 2**30:.2f} GB free, and this run writes up to about {need / 2**30:.2f} GB (a "

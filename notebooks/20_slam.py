@@ -38,7 +38,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
-from egoego_lib.eval.metrics import o_head, t_head
+from egoego_lib.eval.metrics import o_head, orientation_error_angle_deg, t_head
 from egoego_lib.eval.paper_numbers import PAPER, RELEASE_DEMO
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage1 import sequence_set
@@ -266,10 +266,6 @@ lost = {k: v for k, v in lost.items() if v[0] > 0}
 paper_o = PAPER["table2"]["DROID-SLAM"]["ARES/O_head"]
 
 
-def o_to_deg(o):
-    return float(np.degrees(2 * np.arcsin(min(o / (2 * np.sqrt(2)), 1.0))))
-
-
 if failing:
     exception = "The exception, where they fail: " + "; ".join(
         f"{k} ({v:.1f}° on average)" for k, v in failing.items()
@@ -291,8 +287,8 @@ display(
         f"by {np.mean(list(per_seq_mean.values())):.2f}° on average over the {len(per_seq_mean)} sequences "
         f"(per sequence: {', '.join(f'{k} {v:.2f}°' for k, v in per_seq_mean.items())}); the worst single "
         f"frame is {rot_err_deg[worst_seq].max():.2f}° ({worst_seq}). Our mean O_head {slam_o_head:.3f} is "
-        f"an equivalent {o_to_deg(slam_o_head):.2f}°; the paper's DROID-SLAM baseline has O_head {paper_o} "
-        f"on ARES, an equivalent {o_to_deg(paper_o):.0f}°. After the best constant rotation (section 3's "
+        f"an equivalent {orientation_error_angle_deg(slam_o_head):.2f}°; the paper's DROID-SLAM baseline has O_head {paper_o} "
+        f"on ARES, an equivalent {orientation_error_angle_deg(paper_o):.0f}°. After the best constant rotation (section 3's "
         f"last rotation column) the camera rotations are within {max(e.rot_aligned_rmse_deg for e in evaluated):.2f}° "
         f"rms; the larger 'rot °' values there (up to {max(e.rot_rmse_deg for e in evaluated):.1f}°) come from "
         f"aligning on positions only, which leaves the rotation about a nearly straight path loosely fixed. "

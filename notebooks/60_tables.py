@@ -39,12 +39,12 @@
 # infer` gives a user). The tables are written to `outputs/tables/` as Markdown, CSV and LaTeX (booktabs).
 
 # %%
-import math
 
 import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
+from egoego_lib.eval.metrics import orientation_error_angle_deg
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.results import pipeline_results, stage1_results, stage2_results
 from egoego_lib.eval.tables import (
@@ -188,7 +188,7 @@ print(
 d1 = sources["stage1"]["_diagnostics"]
 seq_video, seq_head = (sources[k]["_meta"].get("sequences") for k in ("pipeline", "stage1"))
 o_gt_free = sources["pipeline"]["gt_free/EgoEgo"]["O_head"]
-theta = math.degrees(2 * math.asin(min(1.0, o_gt_free / (2 * math.sqrt(2)))))  # O = 2√2·sin(θ/2)
+theta = orientation_error_angle_deg(o_gt_free)  # O = 2√2·sin(θ/2)
 facts = {
     "test sequences (Tables 1, 2, 4, 5)": len(sources["pipeline"]["_per_sequence"]),
     "dropped for every method": sources["pipeline"]["_meta"].get("dropped") or "none",

@@ -126,6 +126,12 @@ def o_head(R_pred: Float[Array, "T 3 3"], R_gt: Float[Array, "T 3 3"]) -> float:
     return orientation_error(R_pred, R_gt)
 
 
+def orientation_error_angle_deg(o: float) -> float:
+    """The constant rotation error θ (degrees) whose :func:`orientation_error` is ``o``:
+    ``‖I − R‖_F = 2√2·sin(θ/2)``, so ``θ = 2·asin(o / 2√2)`` (``o`` above 2√2, a half turn, reads 180°)."""
+    return float(np.degrees(2 * np.arcsin(min(max(o, 0.0) / (2 * np.sqrt(2)), 1.0))))
+
+
 def o_root(R_pred: Float[Array, "T 3 3"], R_gt: Float[Array, "T 3 3"]) -> float:
     """O_root: :func:`orientation_error` of the global root (joint 0) rotations. Unitless."""
     return orientation_error(R_pred, R_gt)

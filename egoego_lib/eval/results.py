@@ -65,8 +65,15 @@ def _expected_runs(kinds: tuple[str, ...]) -> list[str]:
     return [cached_run_dir(default_config(k, "tiny"))[0].name for k in kinds]  # type: ignore[arg-type]
 
 
-def _read(path: Path, what: str, on_stale: OnStale, expected_runs: list[str] | None) -> Results:
-    metrics = json.loads(path.read_text())
+def _read(
+    path: Path,
+    what: str,
+    on_stale: OnStale,
+    expected_runs: list[str] | None,
+    metrics: dict[str, Any] | None = None,
+) -> Results:
+    """``path``'s metrics (or ``metrics``, already read from it), checked against its fingerprint."""
+    metrics = json.loads(path.read_text()) if metrics is None else metrics
     reasons = stale_reasons(metrics, expected_runs)
     if reasons and on_stale == "error":
         raise StaleMetricsError(
@@ -208,7 +215,7 @@ def pipeline_results(
         wrong = pipeline_mismatch(metrics, stage2, samples, dataset)
         if not wrong:
             runs = _expected_pipeline_runs(stage2) if profile == "tiny" else None
-            return _read(upstream, "pipeline", on_stale, runs)
+            return _read(upstream, "pipeline", on_stale, runs, metrics)
         skipped = f"; {upstream} not used: {'; '.join(wrong)}"
     _need_tiny(profile, "end-to-end (egoego evaluate pipeline)" + skipped)
     from egoego_lib.eval.pipeline import (

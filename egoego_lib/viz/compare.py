@@ -20,7 +20,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from egoego_lib.conventions import FPS, HEAD, NUM_JOINTS, PELVIS, assert_shape
 from egoego_lib.eval.metrics import M_TO_MM, zero_initial_head_xy
 from egoego_lib.viz._clips import resolve_colors
-from egoego_lib.viz.skeleton import plot_skeleton, set_equal_bounds
+from egoego_lib.viz.skeleton import floor_grid_segments, plot_skeleton, set_equal_bounds
 
 Array = np.ndarray
 REFERENCE_COLOR = "#b8b8b8"
@@ -82,10 +82,9 @@ def frame_strip(
 
 
 def _floor(ax, lo: Array, hi: Array, spacing: float = 0.5) -> None:
-    xs = np.arange(np.ceil(lo[0] / spacing), np.floor(hi[0] / spacing) + 1) * spacing
-    ys = np.arange(np.ceil(lo[1] / spacing), np.floor(hi[1] / spacing) + 1) * spacing
-    segs = [[(x, lo[1], 0), (x, hi[1], 0)] for x in xs] + [[(lo[0], y, 0), (hi[0], y, 0)] for y in ys]
-    ax.add_collection3d(Line3DCollection(segs, colors="#dddddd", linewidths=0.6))
+    ax.add_collection3d(
+        Line3DCollection(floor_grid_segments(lo, hi, spacing), colors="#dddddd", linewidths=0.6)
+    )
 
 
 def skeleton_filmstrip(

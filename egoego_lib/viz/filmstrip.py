@@ -23,6 +23,16 @@ Array = np.ndarray
 _RIGHT = {j for name, j in JOINT_INDEX.items() if name.startswith("right")}
 
 
+def plot_bones_2d(
+    ax, x: Float[Array, " 22"], y: Float[Array, " 22"], color: str, right_color: str | None = None, **line
+) -> None:
+    """The skeleton's bones as 2D lines through the joints' ``x``, ``y`` (right limbs in ``right_color``
+    when given); ``line`` goes to ``ax.plot`` (``lw``, ``alpha``, ...)."""
+    for parent, child in BONES:
+        c = right_color if right_color is not None and child in _RIGHT else color
+        ax.plot(x[[parent, child]], y[[parent, child]], color=c, **line)
+
+
 def side_axes(pose: Float[Array, "22 3"]) -> tuple[Float[Array, " 3"], Float[Array, " 3"]]:
     """(forward, up) of the side view of ``pose``: forward is horizontal, perpendicular to its hips."""
     lateral = pose[JOINT_INDEX["left_hip"]] - pose[JOINT_INDEX["right_hip"]]
@@ -67,14 +77,7 @@ def plot_filmstrip(
             x = (pose - pose[PELVIS]) @ forward
             z = pose @ up
             ax.axhline(0.0, color="#b0b0b0", lw=1)
-            for parent, child in BONES:
-                ax.plot(
-                    x[[parent, child]],
-                    z[[parent, child]],
-                    color="#333333" if child in _RIGHT else color,
-                    lw=1.6,
-                    solid_capstyle="round",
-                )
+            plot_bones_2d(ax, x, z, color, "#333333", lw=1.6, solid_capstyle="round")
             ax.set(xlim=(-0.8, 0.8), ylim=(bottom, top), aspect="equal", xticks=[], yticks=[])
             for side in ("top", "right", "bottom", "left"):
                 ax.spines[side].set_visible(False)
@@ -87,4 +90,4 @@ def plot_filmstrip(
     return fig
 
 
-__all__ = ["plot_filmstrip", "side_axes"]
+__all__ = ["plot_bones_2d", "plot_filmstrip", "side_axes"]

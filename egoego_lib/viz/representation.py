@@ -14,7 +14,7 @@ from matplotlib.patches import Rectangle
 from egoego_lib.body import canonical_frame
 from egoego_lib.body.head_relative import COND_DIMS, HeadWindowFrame, encode_body
 from egoego_lib.conventions import HEAD, NUM_JOINTS, POS_DIMS, POSE_DIMS, assert_shape
-from egoego_lib.viz._clips import BONES
+from egoego_lib.viz.filmstrip import plot_bones_2d
 
 Array = np.ndarray
 
@@ -51,13 +51,6 @@ def _layout(ax: Axes) -> None:
     ax.set_title("one frame = 198 numbers (red: the head's 9)", fontsize=9)
 
 
-def _bones(ax: Axes, pose: Array, dims: tuple[int, int], color: str, alpha: float = 1.0) -> None:
-    for parent, child in BONES:
-        ax.plot(
-            pose[[parent, child], dims[0]], pose[[parent, child], dims[1]], color=color, lw=1.3, alpha=alpha
-        )
-
-
 def representation_figure(
     joints: Float[Array, "T 22 3"], rotations: Float[Array, "T 22 3 3"], frames: Sequence[int] | None = None
 ) -> Figure:
@@ -85,7 +78,7 @@ def representation_figure(
     ):
         ax.plot(data[:, HEAD, dims[0]], data[:, HEAD, dims[1]], "k-", lw=1, label="head path")
         for f, a in zip(frames, shades, strict=True):
-            _bones(ax, data[f], dims, "C0", a)
+            plot_bones_2d(ax, data[f, :, dims[0]], data[f, :, dims[1]], "C0", lw=1.3, alpha=a)
         ax.plot(*data[frames[0], HEAD, list(dims)], "ro", ms=4, label="head, first frame")
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(title, fontsize=9)

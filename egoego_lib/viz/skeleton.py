@@ -107,7 +107,7 @@ def set_equal_bounds(ax: Axes3D, lo: np.ndarray, hi: np.ndarray, zoom: float = 1
     ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)), zoom=zoom)
 
 
-def _grid_segments(lo: np.ndarray, hi: np.ndarray, spacing: float) -> list:
+def floor_grid_segments(lo: np.ndarray, hi: np.ndarray, spacing: float) -> list:
     """Floor (z = 0) grid lines on multiples of ``spacing``, ending exactly at the box edges."""
     xs = np.arange(np.ceil(lo[0] / spacing), np.floor(hi[0] / spacing) + 1) * spacing
     ys = np.arange(np.ceil(lo[1] / spacing), np.floor(hi[1] / spacing) + 1) * spacing
@@ -251,7 +251,7 @@ def _view_setter(
 
     def show(box_lo: np.ndarray, box_hi: np.ndarray) -> None:
         set_equal_bounds(ax, box_lo, box_hi, zoom)
-        grid.set_segments(_grid_segments(box_lo, box_hi, FLOOR_GRID_SPACING))
+        grid.set_segments(floor_grid_segments(box_lo, box_hi, FLOOR_GRID_SPACING))
 
     if view == "fixed":
         show(lo, hi)

@@ -431,3 +431,14 @@ def test_metrics_accept_float32_and_skeleton_motion_is_plausible():
     assert np.allclose(
         np.linalg.norm(j[:, HEAD] - j[:, 12], axis=-1), canonical_skeleton().bone_lengths[HEAD]
     )
+
+
+def test_the_equivalent_angle_inverts_the_orientation_error_of_a_constant_rotation():
+    from egoego_lib.eval.metrics import orientation_error, orientation_error_angle_deg
+    from egoego_lib.geometry.gravity import yaw_rotation
+
+    for deg in (0.0, 15.0, 90.0, 124.0, 180.0):
+        R = np.broadcast_to(yaw_rotation(np.radians(deg)), (5, 3, 3))
+        o = orientation_error(R, np.broadcast_to(np.eye(3), (5, 3, 3)))
+        assert orientation_error_angle_deg(o) == pytest.approx(deg, abs=1e-4)
+    assert orientation_error_angle_deg(2.83) == 180.0  # rounding above 2√2 reads a half turn
