@@ -144,7 +144,7 @@ class SlamResult:
             **{
                 k: v
                 for k, v in self.diagnostics.items()
-                if k in ("mapper", "reprojection_error_px", "fallback")
+                if k in ("mapper", "reprojection_error_px", "fallback", "stride", "mapped_frames", "chunks")
             },
         }
 

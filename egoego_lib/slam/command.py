@@ -84,6 +84,7 @@ def slam_command(
     out: Path,
     intrinsics: str | None = None,
     fov: float | None = None,
+    lens: str | None = None,
     backend: Backend = "colmap",
     mapper: Literal["global", "incremental"] = "global",
     max_features: int = 2048,
@@ -91,6 +92,8 @@ def slam_command(
     max_gap: int = 5,
     stride: int = 1,
     max_frames: int | None = None,
+    map_stride: int = 1,
+    chunk_frames: int = 150,
     threads: int = 2,
     strict: bool = False,
     droid_weights: Path = Path("droid.pth"),
@@ -108,6 +111,8 @@ def slam_command(
         out: Output trajectory file (.npz).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels (overrides camera.json).
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+        lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
+            --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input.
         backend: colmap (pycolmap SfM, CPU) or droid (DROID-SLAM, optional, CUDA).
         mapper: colmap: global (GLOMAP, default; incremental as fallback) or incremental.
         max_features: colmap: SIFT features per frame.
@@ -115,6 +120,9 @@ def slam_command(
         max_gap: Fill gaps of up to this many unregistered frames by interpolation; longer gaps split segments.
         stride: Use every n-th frame.
         max_frames: Use at most this many frames (after striding).
+        map_stride: colmap: map every n-th frame and interpolate the others (still one pose per frame).
+        chunk_frames: colmap: map videos longer than this many mapped frames in overlapping chunks joined by
+            similarity transforms (time linear in the length); 0 = one piece.
         threads: CPU threads (1 = bit-reproducible).
         strict: Fail (exit 3) instead of warning when the result is degraded.
         droid_weights: droid: path to droid.pth.
@@ -131,22 +139,26 @@ def slam_command(
     check_writable_file(out)  # before the (minutes of) SLAM, not after
     quality = QualityConfig(max_gap=max_gap, strict=strict)
     try:
-        inp = load_input(source, intrinsics, fov, None, max_frames, stride)
+        inp = load_input(source, intrinsics, fov, None, max_frames, stride, lens=lens)
         if backend == "droid":
             from egoego_lib.slam.droid import DroidConfig, DroidSlamBackend
 
             engine: SlamBackend = DroidSlamBackend(DroidConfig(weights=str(droid_weights), quality=quality))
         else:
-            engine = ColmapBackend(
-                ColmapConfig(
+            try:
+                colmap = ColmapConfig(
                     mapper=mapper,
                     max_features=max_features,
                     overlap=overlap,
                     num_threads=threads,
                     quality=quality,
-                ),
-                work_dir=work_dir,
-            )
+                    stride=map_stride,
+                    chunk_frames=chunk_frames,
+                )
+            except ValueError as e:
+                print(f"error: options: {e}", file=sys.stderr)
+                return 2
+            engine = ColmapBackend(colmap, work_dir=work_dir, progress=True)
         run = run_slam(inp, engine)
     except (SlamInputError, IntrinsicsError, BackendUnavailable) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -162,6 +174,8 @@ def slam_command(
         "frames": inp.num_frames,
         "fps": inp.fps,
         "intrinsics": inp.intrinsics.params(),
+        "lens": inp.lens,
+        "recorded_intrinsics": None if inp.recorded_intrinsics is None else inp.recorded_intrinsics.params(),
         "trajectory": str(out),
         **run.result.summary(),
     }

@@ -30,6 +30,7 @@ from egoego_lib.conventions import FPS
 from egoego_lib.render.camera import camera_poses
 from egoego_lib.slam.base import SlamInputError, SlamQualityWarning
 from egoego_lib.slam.intrinsics import Intrinsics, resolve_intrinsics
+from egoego_lib.slam.lens import Lens, undistort_frames, with_lens_note
 
 Array = np.ndarray
 
@@ -58,6 +59,10 @@ class SlamInput:
     T_head_cam: Float[Array, "4 4"] | None = None
     """Camera -> head extrinsic, if known (sequence folders)."""
     notes: list[str] = field(default_factory=list)
+    lens: str | None = None
+    """The lens the frames were undistorted from (``Lens.spec()``), None for a pinhole video."""
+    recorded_intrinsics: Intrinsics | None = None
+    """The video's own intrinsics before undistortion (``intrinsics`` are the undistorted pinhole's)."""
 
     @property
     def num_frames(self) -> int:
@@ -147,14 +152,27 @@ def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
         gen = imageio_ffmpeg.read_frames(str(path))
         meta = gen.__next__()
         w, h = meta["size"]
-        frames = [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen]
+        fps = float(meta.get("fps") or FPS)
+        # Decoded straight into one array (grown by half when the duration was an underestimate): a list
+        # of frames stacked at the end would hold the video twice (2 GB for 4 minutes at 224 x 224).
+        capacity = max(16, int(float(meta.get("duration") or 0.0) * fps * 1.02) + 8)
+        frames = np.empty((capacity, h, w, 3), np.uint8)
+        n = 0
+        for f in gen:
+            if n == len(frames):
+                grown = np.empty((len(frames) + len(frames) // 2, h, w, 3), np.uint8)
+                grown[:n] = frames
+                frames = grown
+            frames[n] = np.frombuffer(f, np.uint8).reshape(h, w, 3)
+            n += 1
     except (RuntimeError, OSError, StopIteration, KeyError, ValueError) as e:
         raise SlamInputError(
             f"{path}: not a readable video (ffmpeg: {_ffmpeg_reason(str(e))}): check that it is a video file "
             "(.mp4, .mov, ...) and that it was copied completely"
         ) from None
-    fps = float(meta.get("fps") or FPS)
-    return (np.stack(frames) if frames else np.zeros((0, h, w, 3), np.uint8)), fps
+    if n < len(frames) // 2:
+        return frames[:n].copy(), fps  # the duration overstated the length: do not keep the slack
+    return frames[:n], fps
 
 
 @dataclass(frozen=True)
@@ -281,12 +299,15 @@ def load_input(
     fps: float | None = None,
     max_frames: int | None = None,
     stride: int = 1,
+    lens: str | Lens | None = None,
 ) -> SlamInput:
     """Read a video, a sequence folder or a frames folder (see the module docstring).
 
     ``intrinsics`` (``"fx,fy,cx,cy"``) or ``fov`` (vertical, degrees) override camera.json; a
     video without either raises ("pass --intrinsics or --fov"). ``stride`` keeps every n-th frame
     (the frame rate is divided accordingly); ``max_frames`` keeps the first frames after striding.
+    ``lens`` (``opencv:k1,k2,p1,p2`` / ``fisheye:k1,k2,k3,k4``, :mod:`egoego_lib.slam.lens`; or camera.json's
+    ``lens``): the frames are undistorted to a pinhole camera on input, and ``intrinsics`` are that camera's.
     """
     source = Path(source)
     if stride < 1:
@@ -333,6 +354,14 @@ def load_input(
     h, w = frames.shape[1:3]
     from_file = Intrinsics.from_camera_json(cam_json, str(source / "camera.json")) if cam_json else None
     K = resolve_intrinsics(w, h, intrinsics, fov, from_file, source=str(source))
+    if lens is None and cam_json is not None and cam_json.get("lens"):
+        lens = str(cam_json["lens"])
+    lens_model = Lens.parse(lens) if isinstance(lens, str) else lens
+    recorded = None
+    if lens_model is not None and not lens_model.is_pinhole:
+        recorded = K
+        frames, K = undistort_frames(frames, K, lens_model)
+        notes.append(with_lens_note(recorded, lens_model, K))
     return SlamInput(
         frames=frames,
         intrinsics=K,
@@ -342,4 +371,6 @@ def load_input(
         T_world_cam=T_world_cam,
         T_head_cam=T_head_cam,
         notes=notes,
+        lens=None if recorded is None or lens_model is None else lens_model.spec(),
+        recorded_intrinsics=recorded,
     )

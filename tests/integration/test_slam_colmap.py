@@ -104,3 +104,85 @@ def test_failures_exit_non_zero_with_a_message(tmp_path, capsys):
     with pytest.raises(SlamError):
         frames = rng.integers(0, 255, (6, 64, 64, 3), dtype=np.uint8)
         ColmapBackend().run(frames, Intrinsics.from_fov(60.0, 64, 64))
+
+
+def test_a_long_video_is_mapped_in_chunks_joined_into_one_track(tmp_path):
+    """96 frames mapped at stride 2 in two chunks of 30 mapped frames (the long-video path that
+    `egoego infer` takes beyond 20 s): one gauge, every frame posed, the accuracy of a single piece."""
+    scene = make_procedural_scene(5)
+    clip = procedural_walk(120, speed=0.9, turn_rate_deg=20.0, seed=3)
+    placement = Placer(scene, PlacementConfig(window=120, min_frames=96, drop_frames=0)).place(
+        clip, np.random.default_rng(1)
+    )
+    assert placement.accepted
+    placed = placement.apply(clip)
+    T = camera_poses(placed.joints, placed.rotations)[:96]
+    cam = HeadCamera(SIZE, SIZE, 90.0)
+    with Renderer(cam) as r:
+        r.set_scene(scene.mesh)
+        rgb, _ = r.render_many(T)
+    K = Intrinsics.from_fov(90.0, SIZE, SIZE)
+    cfg = ColmapConfig(stride=2, chunk_frames=30, chunk_overlap=12, overlap=5, num_threads=1)
+    work = tmp_path / "work"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SlamQualityWarning)
+        result = ColmapBackend(cfg, work_dir=work).run(rgb, K)
+    chunks = result.diagnostics["chunks"]
+    assert [c["frames"] for c in chunks] == [
+        [0, 30],
+        [18, 49],
+    ]  # mapped frames: 0, 2, ..., 94 and the last, 95
+    assert all(c["joined"] for c in chunks) and chunks[1]["shared_frames"] >= 10
+    assert (work / "chunk_000").is_dir() and (work / "chunk_001").is_dir()  # a given work_dir is kept
+    assert len(result.segments) == 1 and result.registered.mean() > 0.9
+    assert result.diagnostics["stride"] == 2 and result.diagnostics["mapped_frames"] == 49
+    ev = evaluate_trajectory(result.trajectory(), T)
+    assert ev.metrics.ate_percent < 3.0 and ev.metrics.rot_aligned_rmse_deg < 3.0
+    assert len(result.points) > 100 and set(np.unique(result.points_gauge)) == {0}
+
+
+def test_a_distorted_video_is_undistorted_on_input_with_its_lens(tmp_path):
+    """A barrel-distorted video (OpenCV radial-tangential lens, known coefficients) of the rendered walk:
+    `egoego slam` with the lens from camera.json undistorts it on input and tracks it, far better than the
+    same video taken as pinhole (`--lens pinhole`)."""
+    from egoego_lib.slam.lens import Lens, distort_frames
+
+    scene = make_procedural_scene(5)
+    clip = procedural_walk(90, speed=0.9, turn_rate_deg=20.0, seed=3)
+    placement = Placer(scene, PlacementConfig(window=90, min_frames=N, drop_frames=0)).place(
+        clip, np.random.default_rng(1)
+    )
+    placed = placement.apply(clip)
+    T = camera_poses(placed.joints, placed.rotations)[:N]
+    wide = HeadCamera(2 * SIZE, 2 * SIZE, 130.0)
+    with Renderer(wide) as r:
+        r.set_scene(scene.mesh)
+        rgb, _ = r.render_many(T)
+    lens = Lens("opencv", (-0.3, 0.08, 0.0, 0.0))
+    K = Intrinsics.from_fov(90.0, SIZE, SIZE)
+    video = distort_frames(rgb, Intrinsics.from_fov(130.0, 2 * SIZE, 2 * SIZE), K, lens)
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    write_video(folder / "video.mp4", video)
+    np.savez(folder / "camera_trajectory.npz", T_world_cam=T)
+    cam = HeadCamera(SIZE, SIZE, 90.0).to_json(T_HEAD_CAM)
+    (folder / "camera.json").write_text(
+        json.dumps(cam | {"trajectory": "camera_trajectory.npz", "lens": lens.spec()})
+    )
+    inp = load_input(folder)
+    assert inp.lens == lens.spec() and inp.recorded_intrinsics == K and inp.intrinsics.fx < K.fx
+    summaries = {}
+    for name, extra in (("lens", []), ("pinhole", ["--lens", "pinhole"])):
+        out = tmp_path / f"{name}.npz"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SlamQualityWarning)
+            assert tyro.cli(slam_command, args=[str(folder), "--out", str(out), *extra]) == 0
+        summaries[name] = json.loads(out.with_suffix(".json").read_text())
+    good, naive = summaries["lens"], summaries["pinhole"]
+    assert good["lens"] == lens.spec() and naive["lens"] is None
+    assert good["metrics"]["ate_percent"] < 3.0
+    g, bad = good["metrics"], naive["metrics"]  # measured: ATE 1.1 % vs 3.7 %, rotation 0.4 vs 10 degrees
+    assert (
+        bad["ate_percent"] > 2 * g["ate_percent"]
+        and bad["rot_aligned_rmse_deg"] > 3 * g["rot_aligned_rmse_deg"]
+    )
