@@ -33,6 +33,7 @@ from egoego_lib.study.command import (
     study_simulate_command,
 )
 from egoego_lib.synth.generator import synth_command
+from egoego_lib.synth.long_walk import long_walk_command
 from egoego_lib.train.command import train_command
 
 
@@ -154,6 +155,7 @@ def report_cmd(profile: Literal["tiny", "full"] = "tiny", out: Path | None = Non
 COMMANDS: dict[str, Callable[..., object]] = {
     "import": import_cmd,
     "synth": synth_command,
+    "long-walk": long_walk_command,
     "slam": slam_command,
     "head": head_command,
     "body": body_command,

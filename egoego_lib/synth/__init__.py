@@ -24,7 +24,7 @@ from egoego_lib.synth.dataset import (
 )
 from egoego_lib.synth.generator import ShardReport, synth_command, synthesize
 from egoego_lib.synth.sequence import SequenceData, build_scene, load_sequence
-from egoego_lib.synth.walks import procedural_walk
+from egoego_lib.synth.walks import figure_eight_heading, procedural_walk
 
 __all__ = [
     "AresSpec",
@@ -40,6 +40,7 @@ __all__ = [
     "dataset_key",
     "dataset_stats",
     "ensure_dataset",
+    "figure_eight_heading",
     "load_manifest",
     "load_sequence",
     "make_plan",

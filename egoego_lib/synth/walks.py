@@ -53,6 +53,7 @@ def procedural_walk(
     seed: int = 0,
     fps: float = FPS,
     name: str = "walk",
+    heading_rad: np.ndarray | None = None,
 ) -> MotionClip:
     """A walk starting at the origin, heading ``heading_deg`` (from world +x towards +y).
 
@@ -62,15 +63,22 @@ def procedural_walk(
         turn_rate_deg: heading change per second (the path is an arc).
         head_scan_deg: amplitude of the slow left-right head scan.
         seed: random phases of the head and arm motion.
+        heading_rad: (num_frames,) heading per frame, radians (replaces ``heading_deg`` and
+            ``turn_rate_deg``; e.g. :func:`figure_eight_heading`).
     """
     if num_frames < 1:
         raise ValueError(f"num_frames must be positive, got {num_frames}")
+    if heading_rad is not None and np.shape(heading_rad) != (num_frames,):
+        raise ValueError(f"heading_rad must have shape ({num_frames},), got {np.shape(heading_rad)}")
     rng = np.random.default_rng(seed)
     skel = canonical_skeleton()
     t = np.arange(num_frames) / fps
     cadence = 0.9 + 0.2 * rng.random()  # gait cycles per second
     phase = 2 * np.pi * cadence * t + rng.uniform(0, 2 * np.pi)
-    heading = np.radians(heading_deg) + np.radians(turn_rate_deg) * t
+    if heading_rad is None:
+        heading = np.radians(heading_deg) + np.radians(turn_rate_deg) * t
+    else:
+        heading = np.asarray(heading_rad, dtype=np.float64)
 
     local = np.broadcast_to(np.eye(3), (num_frames, NUM_JOINTS, 3, 3)).copy()
     # The rest pose faces world -y; a body facing +x has yaw +90 degrees.
@@ -97,3 +105,19 @@ def procedural_walk(
     return MotionClip(
         joints=joints, rotations=glob, fps=fps, name=name, source="procedural_walk", licence="CC0-1.0"
     )
+
+
+def figure_eight_heading(num_frames: int, speed: float, radius: float, fps: float = FPS) -> np.ndarray:
+    """(num_frames,) heading of a walk along a figure eight: two circles of ``radius`` metres that touch,
+    one lap counter-clockwise then one clockwise, repeated. The heading is continuous (the circles share
+    their tangent where they touch) and the path stays inside a 4r x 2r box, so a walk of any length
+    fits a room of fixed size."""
+    if radius <= 0 or speed <= 0:
+        raise ValueError(f"radius and speed must be positive, got {radius}, {speed}")
+    rate = speed / radius / fps  # radians per frame on a circle
+    lap = 2 * np.pi / rate  # frames per lap
+    k = np.arange(num_frames, dtype=np.float64)
+    laps = np.floor(k / lap)
+    within = k - laps * lap
+    sign = np.where(laps % 2 == 0, 1.0, -1.0)
+    return sign * rate * within  # each lap starts (and ends) heading along +x
