@@ -21,6 +21,17 @@ A failing stage raises :class:`InferError` naming it (the command: ``error: <sta
 code 2); whatever earlier stages wrote stays (``head.npz`` survives a failed diffusion), and
 ``summary.json`` records the failure.
 
+**Resume.** The two costly intermediate results, the SLAM result and the flow features, are kept in
+``OUT/.infer-cache/<video key>/`` (the key: the video's path, size and modification time, the frame
+count, intrinsics and lens). A rerun on the same video (after a failure, an interrupt, or with other
+diffusion options) reuses them instead of recomputing: ``summary.json`` says which (``resumed``).
+``--no-resume`` recomputes.
+
+**Long videos.** Beyond :data:`LONG_VIDEO_FRAMES` frames SLAM maps every second frame, and beyond
+``slam_chunk`` mapped frames it maps overlapping chunks merged by similarity transforms
+(:mod:`egoego_lib.slam.chunks`), so time grows linearly with the length (``bench/bench_infer.py --minutes``).
+The flow, SLAM-chunk and diffusion-window loops have their own progress bars with an ETA.
+
 A run writes into a fresh staging folder inside ``OUT`` (``.infer-staging-*``) and moves its files into
 ``OUT`` at the end (also after a failure); the files of an earlier run that this run did not write
 (``body_sample2.npz`` of a 3-sample run, a stale ``side_by_side.mp4``) are removed, so ``OUT`` never mixes
@@ -99,6 +110,8 @@ STAGES: dict[str, str] = {
     "video": "side_by_side.mp4",
 }
 """The stages in order, with the label of their progress bar."""
+LONG_VIDEO_FRAMES = 600
+"""Videos longer than this (20 s at 30 fps) are long: SLAM maps every 2nd frame unless ``slam_stride`` says."""
 EXPECTED_ERRORS = (SlamInputError, IntrinsicsError, CheckpointError, ValueError, OSError)
 """Errors that come from the input, the runs or the disk (their message is enough; others get a traceback)."""
 
@@ -129,6 +142,14 @@ class InferOptions:
     """SLAM (pycolmap) mapper: global (GLOMAP) or incremental."""
     threads: int = 2
     """CPU threads for SLAM."""
+    slam_stride: int = 0
+    """SLAM maps every n-th frame and interpolates the rest; 0 = auto: 1 up to ``LONG_VIDEO_FRAMES`` frames,
+    2 beyond (on the long-walk video stride 2 was both faster and more accurate)."""
+    slam_chunk: int = 150
+    """Videos longer than this many mapped frames are mapped in overlapping chunks merged by similarity
+    transforms (:mod:`egoego_lib.slam.chunks`): SLAM time then grows linearly with the length."""
+    slam_chunk_overlap: int = 30
+    """Mapped frames shared by consecutive SLAM chunks."""
     torch_threads: int = 1
     """torch CPU threads for HeadNet, GravityNet and the diffusion model (restored after; first-use training
     keeps the process's setting). The tiny models gain little from a second thread, and OpenMP's waiting
@@ -144,6 +165,8 @@ class InferOptions:
     """scene.html draws the head camera's pyramid every n frames."""
     export: tuple[ExportFormat, ...] = ()
     """Also write every sample in these formats (``egoego export``'s: bvh, glb, amass, csv)."""
+    resume: bool = True
+    """Keep the SLAM result and flow features in ``OUT/.infer-cache`` and reuse them on a rerun."""
 
     def __post_init__(self) -> None:
         if self.samples < 1:
@@ -152,6 +175,8 @@ class InferOptions:
             raise ValueError(f"--steps must be >= 1, got {self.sampler_steps}")
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        if self.slam_stride < 0:
+            raise ValueError(f"slam_stride must be >= 0 (0 = auto), got {self.slam_stride}")
         if self.max_video_height < 16:
             raise ValueError(f"max_video_height must be >= 16, got {self.max_video_height}")
         if not set(self.export) <= set(FORMATS):
@@ -260,6 +285,11 @@ class _Stages:
             yield bar
             bar.update(max(0, total - bar.n))
         except InferError:
+            raise
+        except KeyboardInterrupt:
+            # Recorded (summary.json says the run stopped here, "ok": false); the files of the stages done so
+            # far are kept, and a rerun resumes from OUT/.infer-cache.
+            self.report.error = InferError(stage, "interrupted")
             raise
         except Exception as e:
             err = InferError(stage, str(e) or type(e).__name__)
@@ -389,6 +419,7 @@ def infer_video(
     fov: float | None = None,
     options: InferOptions | None = None,
     models: InferModels | None = None,
+    lens: str | None = None,
     gravitynet: str | Path | None = None,
     headnet: str | Path | None = None,
     diffusion: str | Path | None = "default",
@@ -403,6 +434,8 @@ def infer_video(
         out: the output folder (created).
         intrinsics: ``"fx,fy,cx,cy"`` in pixels; or ``fov``: vertical field of view, degrees. A raw video
             needs one of them.
+        lens: lens distortion (``opencv:k1,k2,p1,p2[,k3]`` or ``fisheye:k1,k2,k3,k4``,
+            :mod:`egoego_lib.slam.lens`): the frames are undistorted to a pinhole camera on input.
         options: :class:`InferOptions`.
         models: loaded models (else ``gravitynet`` / ``headnet`` / ``diffusion`` runs: a folder, ``"default"``
             (the shipped diffusion weights, the default for ``diffusion``) or ``"tiny"`` / None (the
@@ -428,7 +461,7 @@ def infer_video(
                 shutil.rmtree(stale, ignore_errors=True)  # an interrupted run's
             staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
         runs = (gravitynet, headnet, diffusion)
-        _run(video, staging, intrinsics, fov, o, models, runs, slam_cache, report, stage)
+        _run(video, staging, intrinsics, fov, lens, o, models, runs, slam_cache, report, stage)
     finally:
         if staging is not None and staging.is_dir():
             _publish(staging, out, report)
@@ -444,6 +477,7 @@ def _run(
     out: Path,
     intrinsics: str | None,
     fov: float | None,
+    lens: str | None,
     o: InferOptions,
     models: InferModels | None,
     runs: tuple[str | Path | None, ...],
@@ -453,18 +487,21 @@ def _run(
 ) -> None:
     facts = report.facts
     with stage("input"):
-        inp = video if isinstance(video, SlamInput) else load_input(video, intrinsics, fov)
+        inp = video if isinstance(video, SlamInput) else load_input(video, intrinsics, fov, lens=lens)
         facts["source"] = str(inp.source)
         facts["input_fps"] = inp.fps
         inp, note = resample_to_fps(inp)
         if note:
             report.warnings.append(note)
         K = inp.intrinsics
+        report.warnings += [n for n in inp.notes if "lens undistorted" in n]
         facts.update(
             frames=inp.num_frames,
             fps=inp.fps,
             size=[K.width, K.height],
             intrinsics=K.params(),
+            lens=inp.lens,
+            recorded_intrinsics=None if inp.recorded_intrinsics is None else inp.recorded_intrinsics.params(),
             fov_deg=[
                 float(np.degrees(2 * np.arctan(K.width / (2 * K.fx)))),
                 float(np.degrees(2 * np.arctan(K.height / (2 * K.fy)))),
@@ -473,19 +510,35 @@ def _run(
     options2 = Stage2Options(sampler=SamplerConfig(method="ddim", steps=o.sampler_steps))
     with stage("models"):
         report.models = m = models or load_models(*runs, options=options2, progress=stage.progress)
+    cache = resume_dir(report.out, video, inp.num_frames, K.params(), inp.lens) if o.resume else None
+    if cache is not None:
+        facts["resume_cache"] = str(cache)
+    resumed = facts.setdefault("resumed", [])
     with stage("flow"):
-        feats = flow_features(inp.frames, K.K, m.stage1.head.config.features)
+        fcfg = m.stage1.head.config.features
+        flow_file = None if cache is None else cache / f"flow_{_key(asdict(fcfg), K.params())}.npy"
+        if flow_file is not None and flow_file.is_file():
+            feats = np.load(flow_file)
+            resumed.append("flow")
+        else:
+            feats = flow_features(inp.frames, K.K, fcfg, progress=stage.progress)
+            if flow_file is not None:
+                _save_npy_atomic(flow_file, feats)
     with stage("stage1"), _torch_threads(o.torch_threads), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        slam_dir = slam_cache if slam_cache is not None else cache
         est = estimate_head(
             inp,
             m.stage1,
             "gt_free",
-            slam_config=ColmapConfig(mapper=o.mapper, num_threads=o.threads),
-            slam_cache_dir=slam_cache,
+            slam_config=slam_config(o, inp.num_frames),
+            slam_cache_dir=slam_dir,
             features=feats,
             strict=o.strict,
+            progress=stage.progress,
         )
+        if est.slam_cached:
+            resumed.append("slam")
         report.head = est
         facts["head_reliable"] = est.reliable
         report.warnings += [w for w in est.warnings if w not in report.warnings]
@@ -500,7 +553,7 @@ def _run(
         )
         facts["slam"] = None if est.slam is None else est.slam.summary()
     with stage("diffusion"), _torch_threads(o.torch_threads):
-        body = m.stage2.predict(est.track.p, est.track.R, o.samples, o.seed)
+        body = m.stage2.predict(est.track.p, est.track.R, o.samples, o.seed, progress=stage.progress)
         assert body.joints.shape == (o.samples, inp.num_frames, 22, 3), body.joints.shape
         report.body = body
         report.files["body"] = save_body_samples(out / ARTIFACTS["body"], body, o.seed, m.runs["diffusion"])
@@ -531,6 +584,52 @@ def _run(
         report.files["video"] = out / ARTIFACTS["video"]
 
 
+CACHE_DIR = ".infer-cache"
+"""Folder inside ``OUT`` that keeps the intermediate results a rerun resumes from."""
+
+
+def _key(*parts: Any) -> str:
+    import hashlib
+
+    return hashlib.sha256(jsonlib.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def resume_dir(out: Path, video: str | Path | SlamInput, num_frames: int, *camera: Any) -> Path | None:
+    """``OUT/.infer-cache/<key>`` for a video file or folder (None for an in-memory input): the key is the
+    resolved path, the size and modification time of the video file, the frame count and ``camera`` (the
+    intrinsics and lens: other intrinsics are another SLAM problem)."""
+    if isinstance(video, SlamInput):
+        return None
+    path = Path(video).resolve()
+    probe = path / "video.mp4" if path.is_dir() and (path / "video.mp4").is_file() else path
+    try:
+        st = probe.stat()
+    except OSError:
+        return None
+    key = _key(str(path), st.st_size, st.st_mtime_ns, num_frames, *camera)
+    return Path(out) / CACHE_DIR / f"{path.name}-{key}"
+
+
+def _save_npy_atomic(path: Path, array: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".partial.npy")
+    np.save(tmp, array)
+    os.replace(tmp, path)
+
+
+def slam_config(o: InferOptions, num_frames: int) -> ColmapConfig:
+    """The SLAM settings ``infer`` uses for a video of ``num_frames`` frames (stride and chunks)."""
+    long = num_frames > LONG_VIDEO_FRAMES
+    return ColmapConfig(
+        mapper=o.mapper,
+        num_threads=o.threads,
+        stride=o.slam_stride or (2 if long else 1),
+        chunk_frames=o.slam_chunk,
+        chunk_overlap=o.slam_chunk_overlap,
+        global_ba_ratio=1.5 if long else 1.1,  # 60 s long walk: mapping 35 -> 27 s, the same ATE
+    )
+
+
 # --- the command ----------------------------------------------------------------------------------------
 def infer_command(
     video: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="VIDEO")],
@@ -538,6 +637,7 @@ def infer_command(
     samples: int = 4,
     intrinsics: str | None = None,
     fov: float | None = None,
+    lens: str | None = None,
     seed: int = 0,
     steps: int = 50,
     gravitynet: Path | None = None,
@@ -545,9 +645,11 @@ def infer_command(
     diffusion: str = "default",
     mapper: Literal["global", "incremental"] = "global",
     threads: int = 2,
+    slam_stride: int = 0,
     slam_cache: Path | None = None,
     export: tuple[ExportFormat, ...] = (),
     strict: bool = True,
+    resume: bool = True,
     progress: bool = True,
 ) -> int:
     """Full-body motion from any egocentric video (EgoEgo end to end: SLAM, GravityNet, HeadNet, diffusion).
@@ -579,6 +681,9 @@ def infer_command(
         samples: Body samples to draw (all are written; the video shows sample 0).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels.
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+        lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
+            --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input, and
+            the ego video in side_by_side.mp4 is the undistorted one.
         seed: Diffusion sampler seed.
         steps: DDIM steps per 120-frame window.
         gravitynet: GravityNet run folder (default: the tiny-profile run).
@@ -587,11 +692,15 @@ def infer_command(
             tiny-profile run) or a run folder.
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.
-        slam_cache: Keep / reuse the SLAM result in this folder (one folder per video).
+        slam_stride: SLAM maps every n-th frame (the rest interpolated); 0 = auto: 1, or 2 for videos over
+            20 s. Videos over 300 mapped frames are mapped in overlapping chunks (time linear in length).
+        slam_cache: Keep / reuse the SLAM result in this folder (one folder per video; default: OUT/.infer-cache).
         export: Also write every sample as body_sample<i>.bvh / .glb / _poses.npz (amass) / .csv (`egoego export`).
         strict: Refuse (exit 2) when SLAM fails and the video shows no motion (a static camera, a tiny or a
             2-frame video), where HeadNet alone would invent a walk; --no-strict keeps that track, marked
             "reliable": false in head.json and summary.json.
+        resume: Reuse the SLAM result and flow features a previous run on the same video left in
+            OUT/.infer-cache (--no-resume recomputes them).
         progress: Show progress bars.
     """
     try:
@@ -601,8 +710,10 @@ def infer_command(
             sampler_steps=steps,
             mapper=mapper,
             threads=threads,
+            slam_stride=slam_stride,
             export=export,
             strict=strict,
+            resume=resume,
         )
     except ValueError as e:
         print(f"error: options: {e}", file=sys.stderr)
@@ -619,6 +730,7 @@ def infer_command(
                 intrinsics,
                 fov,
                 options,
+                lens=lens,
                 gravitynet=gravitynet,
                 headnet=headnet,
                 diffusion=diffusion,

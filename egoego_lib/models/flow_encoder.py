@@ -102,20 +102,33 @@ def flow_features(
     K: Float[Array, "3 3"],
     config: FlowFeatureConfig | None = None,
     progress: bool = False,
+    block: int = 256,
 ) -> Float[Array, "N D"]:
     """(T - 1, config.dim) float32 features of T RGB frames with pinhole intrinsics ``K`` (pixels of
-    these frames). Black or textureless frames give (near) zero flow, hence uninformative features."""
+    these frames). Black or textureless frames give (near) zero flow, hence uninformative features.
+    ``block``: frame pairs processed at a time (memory; the result does not depend on it)."""
     c = config or FlowFeatureConfig()
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
         raise ValueError(f"frames must be (T, H, W, 3) uint8 RGB, got {frames.dtype} {frames.shape}")
     if len(frames) < 2:
         raise ValueError(f"flow features need at least 2 frames, got {len(frames)}")
-    small, K2 = _resize(frames, np.asarray(K, dtype=np.float64), c.size)
-    flow = compute_flow(small, DisFlowConfig(preset=c.preset, progress=progress))
-    parts = [summarize_flow(flow, c.grid).vectors()]
-    if c.rigid_fit:
-        parts.append(rigid_motion_fit(flow, K2, c.fit_step).astype(np.float32))
-    out = np.concatenate(parts, axis=1).astype(np.float32)
+    from egoego_lib.progress import tqdm
+
+    # Blocks of frame pairs: DIS runs on each pair alone (no initial flow), so the features are the same as
+    # in one piece, and the dense flow of at most `block` pairs is held at a time (a 4-minute video's flow
+    # at 112 px would be 0.7 GB).
+    n = len(frames) - 1
+    out = np.empty((n, c.dim), np.float32)
+    with tqdm(total=n, desc="flow features", unit="pair", disable=not progress, leave=False) as bar:
+        for a in range(0, n, block):
+            b = min(n, a + block)
+            small, K2 = _resize(frames[a : b + 1], np.asarray(K, dtype=np.float64), c.size)
+            flow = compute_flow(small, DisFlowConfig(preset=c.preset, progress=False))
+            parts = [summarize_flow(flow, c.grid).vectors()]
+            if c.rigid_fit:
+                parts.append(rigid_motion_fit(flow, K2, c.fit_step).astype(np.float32))
+            out[a:b] = np.concatenate(parts, axis=1)
+            bar.update(b - a)
     assert out.shape == (len(frames) - 1, c.dim)
     return out

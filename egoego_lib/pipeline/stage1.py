@@ -393,6 +393,8 @@ class HeadEstimate:
     unreliable: str | None = None
     """Why the track is not to be trusted (SLAM failed and the video shows no motion: HeadNet alone then
     invents a walk); None for a usable track. Only set when ``estimate_head(strict=False)``."""
+    slam_cached: bool = False
+    """The SLAM result came from ``slam_cache_dir`` (a previous run), not from running SLAM."""
 
     @property
     def reliable(self) -> bool:
@@ -477,13 +479,15 @@ def estimate_head(
     features: Float[Array, "N D"] | None = None,
     options: Stage1Options | None = None,
     strict: bool = False,
+    progress: bool = False,
 ) -> HeadEstimate:
     """The head track of a video or sequence folder (or a loaded :class:`SlamInput`).
 
     Bad input: unreadable video, fewer than 2 frames, missing intrinsics and an all-black / textureless
     video raise (:class:`SlamInputError`, :class:`IntrinsicsError`); black frames, SLAM failure or a
     partial SLAM track give a degraded track and a :class:`Stage1Warning` saying what was degraded.
-    ``features``: precomputed flow features (else computed here); ``slam_cache_dir``: reuse SLAM results.
+    ``features``: precomputed flow features (else computed here); ``slam_cache_dir``: reuse SLAM results;
+    ``progress``: a bar over a long video's SLAM chunks.
 
     When SLAM fails and the video shows no motion (:func:`no_motion_reason`: a static camera, a tiny or a
     two-frame video), HeadNet alone would invent a walk: ``strict`` raises :class:`NoMotionError`; otherwise
@@ -520,12 +524,14 @@ def estimate_head(
     )
     slam: SlamResult | None
     unreliable: str | None = None
+    slam_cached = False
     try:
         with warnings.catch_warnings(record=True) as slam_caught:
             warnings.simplefilter("always")
-            slam = run_slam(
-                inp, ColmapBackend(slam_config or ColmapConfig()), cache_dir=slam_cache_dir
-            ).result
+            slam_run = run_slam(
+                inp, ColmapBackend(slam_config or ColmapConfig(), progress=progress), cache_dir=slam_cache_dir
+            )
+            slam, slam_cached = slam_run.result, slam_run.cached
         caught += slam_caught
         if int(slam.valid.sum()) < 2:
             raise SlamError("fewer than 2 frames registered")
@@ -553,7 +559,7 @@ def estimate_head(
     track = _dead_reckoned(ev, rows.get("full"))
     for msg in ev.warnings:
         warnings.warn(msg, Stage1Warning, stacklevel=2)
-    return HeadEstimate(track, ev, rows, protocol, inp, ev.warnings, gt, slam, unreliable)
+    return HeadEstimate(track, ev, rows, protocol, inp, ev.warnings, gt, slam, unreliable, slam_cached)
 
 
 # --- the command ------------------------------------------------------------------------------------------
@@ -563,6 +569,7 @@ def head_command(
     protocol: Protocol = "gt_free",
     intrinsics: str | None = None,
     fov: float | None = None,
+    lens: str | None = None,
     gravitynet: Path | None = None,
     headnet: Path | None = None,
     gravity_mode: Literal["first", "average"] = "first",
@@ -587,6 +594,8 @@ def head_command(
             sequence folders only).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels (overrides camera.json).
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+        lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
+            --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input.
         gravitynet: GravityNet run folder (default: the tiny-profile run, trained on first use, ~1 min).
         headnet: HeadNet run folder (default: the tiny-profile run, trained on first use, a few minutes).
         gravity_mode: GravityNet on the first 121 SLAM poses (official) or averaged over windows.
@@ -607,7 +616,9 @@ def head_command(
         return 2
     check_writable_file(out)  # before the (minutes of) SLAM, not after
     try:
-        inp = load_input(source, intrinsics, fov)  # the input's errors before (first-use training of) models
+        inp = load_input(
+            source, intrinsics, fov, lens=lens
+        )  # input errors before (first-use training of) models
         models = default_models(gravitynet, headnet)
         est = estimate_head(
             inp,

@@ -58,6 +58,7 @@ from egoego_lib.geometry.rotations import matrix_to_rot6d, orthonormalize, quat_
 from egoego_lib.models import HeadDiffusion, SamplerConfig
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.foot_lock import foot_lock
+from egoego_lib.progress import tqdm
 from egoego_lib.train.checkpoint import LoadedRun, load_run
 
 Array = np.ndarray
@@ -274,11 +275,13 @@ class Stage2Predictor:
         num_samples: int = 1,
         seed: int = 0,
         first_pose: tuple[Array, Array] | None = None,
+        progress: bool = False,
     ) -> BodySamples:
         """``num_samples`` body motions following the head (a deterministic model repeats its one answer).
 
         ``first_pose``: a known first body pose ``(joints (22, 3), rotations (22, 3, 3))`` written into the
-        first window as its one-frame prefix (Kinpoly's evaluation starts from the ground-truth pose)."""
+        first window as its one-frame prefix (Kinpoly's evaluation starts from the ground-truth pose).
+        ``progress``: a bar over the sliding windows (long videos)."""
         p = np.asarray(head_positions, dtype=np.float64)
         R = np.asarray(head_rotations, dtype=np.float64)
         validate_head_track(p, R)
@@ -296,7 +299,15 @@ class Stage2Predictor:
         if first_pose is not None:
             joints[:, 0], rots[:, 0] = first_pose
         covered = 0  # frames [0, covered) are decided
-        for k, s in enumerate(window_starts(T, o.window, o.overlap + o.blend)):
+        starts = window_starts(T, o.window, o.overlap + o.blend)
+        bar = tqdm(
+            total=len(starts),
+            desc="diffusion windows",
+            unit="window",
+            leave=False,
+            disable=not progress or len(starts) < 3,
+        )
+        for k, s in enumerate(starts):
             e = min(s + o.window, T)
             frame = codec.frame(p[s], R[s])
             cond = np.zeros((o.window, codec.cond_dims))
@@ -331,6 +342,8 @@ class Stage2Predictor:
                     wj = rel + (p[s:e] - rel[..., HEAD, :])[..., None, :]
             joints[:, s + K : e], rots[:, s + K : e] = wj[:, K:], wr[:, K:]
             covered = e
+            bar.update(1)
+        bar.close()
         if self.foot_locked:
             for i in range(n_draw):
                 joints[i], rots[i], _ = foot_lock(joints[i], rots[i], fk=self.joints_mode == "fk")

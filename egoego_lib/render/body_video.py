@@ -166,7 +166,7 @@ def render_body_frames(
     """Yield one (height, width, 3) uint8 RGB frame per motion frame (see the module docstring)."""
     c = config or BodyViewConfig()
     joints = np.asarray(joints, np.float64)
-    positions, normals, faces = body_meshes(joints, rotations)
+    rotations = np.asarray(rotations)
     targets = follow_targets(joints[:, 0], c.follow_frames, c.target_height)
     el, az = np.radians(c.elevation_deg), np.radians(c.azimuth_deg)
     offset = c.distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
@@ -176,15 +176,19 @@ def render_body_frames(
     camera = HeadCamera(c.width, c.height, c.fov_y_deg, near=0.05, far=100.0)
     with Renderer(camera, tiles=1) as r:
         r.background = c.background
-        for t in range(len(joints)):
-            mvp = r.mvp(look_at(targets[t] + offset, targets[t]))
-            r.begin()
-            for (p, n, f), shade in ((light, (0.82, 0.82, 0.8)), (dark, (0.62, 0.63, 0.62))):
-                if len(f):
-                    r.draw_mesh(p, n, f, shade, mvp)
-            r.draw_mesh(positions[t], normals[t], faces, c.color, mvp)
-            rgb, _ = r.read(1)
-            yield np.ascontiguousarray(rgb[0])
+        block = 128  # meshes of a block of frames at a time: a 4-minute body would be 0.7 GB of vertices
+        for a in range(0, len(joints), block):
+            positions, normals, faces = body_meshes(joints[a : a + block], rotations[a : a + block])
+            for k in range(len(positions)):
+                t = a + k
+                mvp = r.mvp(look_at(targets[t] + offset, targets[t]))
+                r.begin()
+                for (p, n, f), shade in ((light, (0.82, 0.82, 0.8)), (dark, (0.62, 0.63, 0.62))):
+                    if len(f):
+                        r.draw_mesh(p, n, f, shade, mvp)
+                r.draw_mesh(positions[k], normals[k], faces, c.color, mvp)
+                rgb, _ = r.read(1)
+                yield np.ascontiguousarray(rgb[0])
 
 
 __all__ = ["BodyViewConfig", "body_meshes", "capsule_template", "follow_targets", "render_body_frames"]

@@ -211,7 +211,7 @@ def bvh_long_line_in_the_middle(tmp, mp):
 def _fake_run(fail_at: str | None = None):
     """``egoego_lib.infer._run`` without models: writes each stage's files as the real one names them."""
 
-    def fake(video, out, intrinsics, fov, o, models, runs, slam_cache, report, stage):
+    def fake(video, out, intrinsics, fov, lens, o, models, runs, slam_cache, report, stage):
         with stage("stage1"):
             np.savez(out / "head.npz", p=np.zeros((4, 3)))
             report.files["head"] = out / "head.npz"

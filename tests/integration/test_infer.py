@@ -216,26 +216,40 @@ def test_a_reused_out_holds_only_the_new_run(inferred, runs, tmp_path, capsys):
     assert infer_command(runs["video"], out, samples=1, fov=90.0, steps=2, progress=False, **_runs(runs)) == 0
     capsys.readouterr()
     names = {p.name for p in out.iterdir()}
-    assert names == {"notes.txt", "body_sample0.npz", *infer_mod.ARTIFACTS.values()}, names
+    expected = {"notes.txt", "body_sample0.npz", infer_mod.CACHE_DIR, *infer_mod.ARTIFACTS.values()}
+    assert names == expected, names
     summary = json.loads((out / "summary.json").read_text())
-    assert {Path(p).name for p in summary["files"].values()} == names - {"notes.txt"}
+    assert {Path(p).name for p in summary["files"].values()} == names - {"notes.txt", infer_mod.CACHE_DIR}
+    assert summary["resumed"] == ["flow", "slam"]  # the copied folder's cache: same video, same settings
     assert load_body_samples(out / "body.npz").samples.joints.shape[0] == 1
 
 
-def test_a_failed_diffusion_keeps_the_head_track(runs, tmp_path, monkeypatch, capsys):
+def test_a_failed_diffusion_keeps_the_head_track_and_a_rerun_resumes(runs, tmp_path, monkeypatch, capsys):
     def boom(*args, **kwargs):
         raise RuntimeError("out of memory (simulated)")
 
     monkeypatch.setattr(Stage2Predictor, "predict", boom)
     out = tmp_path / "out"
-    assert infer_command(runs["video"], out, fov=90.0, steps=2, progress=False, **_runs(runs)) == 2
+    models = {k: runs[k] for k in ("gravitynet", "headnet", "diffusion")}  # no --slam-cache: OUT's own cache
+    assert infer_command(runs["video"], out, fov=90.0, steps=2, progress=False, **models) == 2
     err = capsys.readouterr().err
     assert "error: diffusion: out of memory (simulated)" in err and "head.npz" in err
     assert load_head_track(out / "head.npz")[0].shape == (runs["frames"], 3)
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["ok"] and summary["error"]["stage"] == "diffusion"
     assert "stage1" in summary["timings_s"] and "diffusion" not in summary["timings_s"]
-    assert not (out / "body.npz").exists()
+    assert not (out / "body.npz").exists() and summary["resumed"] == []
+    head = load_head_track(out / "head.npz")
+
+    monkeypatch.undo()  # the rerun: SLAM and flow come from OUT/.infer-cache, the head track is the same
+    assert infer_command(runs["video"], out, fov=90.0, steps=2, progress=False, **models) == 0
+    capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ok"] and summary["resumed"] == ["flow", "slam"]
+    assert summary["resume_cache"].startswith(str(out / infer_mod.CACHE_DIR))
+    for a, b in zip(load_head_track(out / "head.npz"), head, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    assert (out / "body.npz").is_file()
 
 
 def test_body_panel_draws_the_body_in_the_middle():
@@ -294,3 +308,21 @@ def test_any_video_odd_size_other_fps_and_no_slam(runs, tmp_path, monkeypatch, c
     assert load_body_samples(out / "body.npz").samples.joints.shape == (2, T, NUM_JOINTS, 3)
     assert summary["video_size"] == {"ego": [74, 60], "panel": [60, 60]}  # even sizes for H.264
     assert read_video(out / "side_by_side.mp4").shape == (T, 60, 134, 3)
+
+
+def test_an_interrupted_run_says_so_and_keeps_the_head_track(runs, tmp_path, monkeypatch):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Stage2Predictor, "predict", interrupt)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        infer_mod.infer_video(
+            runs["video"], out, fov=90.0, options=infer_mod.InferOptions(samples=1, sampler_steps=2),
+            gravitynet=runs["gravitynet"], headnet=runs["headnet"], diffusion=runs["diffusion"],
+            slam_cache=runs["slam_cache"], progress=False,
+        )  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["ok"] and summary["error"] == {"stage": "diffusion", "message": "interrupted"}
+    assert load_head_track(out / "head.npz")[0].shape == (runs["frames"], 3)
+    assert not list(out.glob(f"{infer_mod.STAGING_PREFIX}*"))  # nothing half-written left behind
