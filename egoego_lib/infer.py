@@ -494,7 +494,6 @@ def _run(
         if note:
             report.warnings.append(note)
         K = inp.intrinsics
-        report.warnings += [n for n in inp.notes if "lens undistorted" in n]
         facts.update(
             frames=inp.num_frames,
             fps=inp.fps,
@@ -693,7 +692,7 @@ def infer_command(
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.
         slam_stride: SLAM maps every n-th frame (the rest interpolated); 0 = auto: 1, or 2 for videos over
-            20 s. Videos over 300 mapped frames are mapped in overlapping chunks (time linear in length).
+            20 s. Videos over 150 mapped frames are mapped in overlapping chunks (time linear in length).
         slam_cache: Keep / reuse the SLAM result in this folder (one folder per video; default: OUT/.infer-cache).
         export: Also write every sample as body_sample<i>.bvh / .glb / _poses.npz (amass) / .csv (`egoego export`).
         strict: Refuse (exit 2) when SLAM fails and the video shows no motion (a static camera, a tiny or a
