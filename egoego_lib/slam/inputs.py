@@ -155,7 +155,8 @@ def read_video_file(path: Path) -> tuple[UInt8[Array, "T H W 3"], float]:
         fps = float(meta.get("fps") or FPS)
         # Decoded straight into one array (grown by half when the duration was an underestimate): a list
         # of frames stacked at the end would hold the video twice (2 GB for 4 minutes at 224 x 224).
-        capacity = max(16, int(float(meta.get("duration") or 0.0) * fps * 1.02) + 8)
+        estimate = int(float(meta.get("duration") or 0.0) * fps * 1.02) + 8
+        capacity = max(16, min(estimate, 2**32 // (h * w * 3)))  # a wrong duration cannot reserve > 4 GB
         frames = np.empty((capacity, h, w, 3), np.uint8)
         n = 0
         for f in gen:
