@@ -178,3 +178,28 @@ def test_the_probe_reads_every_frame_of_a_video_this_package_wrote(tmp_path):
     np.testing.assert_allclose(np.diff(stream.pts), 1 / 30, atol=1e-3)
     (tmp_path / "junk.mp4").write_text("not a video")
     assert probe_video(tmp_path / "junk.mp4") is None
+
+
+@pytest.mark.parametrize("duration", [0.1, 1e6, None])
+def test_decoding_fills_one_array_whatever_the_container_says_the_duration_is(
+    tmp_path, monkeypatch, duration
+):
+    """The decoder reserves frames from the container's duration: too short grows the array, absurdly long
+    is capped (and the slack given back), missing starts small; the frames come out the same."""
+    import imageio_ffmpeg
+
+    from egoego_lib.slam.inputs import read_video_file
+
+    frames = np.random.default_rng(0).integers(0, 255, (100, 6, 8, 3), dtype=np.uint8)
+
+    def fake_read_frames(path):
+        yield {"size": (8, 6), "fps": 30.0, "duration": duration}
+        for f in frames:
+            yield f.tobytes()
+
+    monkeypatch.setattr(imageio_ffmpeg, "read_frames", fake_read_frames)
+    (tmp_path / "v.mp4").write_bytes(b"x")
+    out, fps = read_video_file(tmp_path / "v.mp4")
+    assert fps == 30.0 and out.shape == frames.shape and out.dtype == np.uint8
+    np.testing.assert_array_equal(out, frames)
+    assert out.base is None or out.base.nbytes <= 2 * frames.nbytes  # no large slack kept alive
