@@ -84,7 +84,7 @@ class ColmapConfig:
     """Frames shared by consecutive chunks (their poses fit the similarity that joins them)."""
     chunk_mapper: Mapper | None = "incremental"
     """Mapper for the chunks of a long video (None: ``mapper``). On the 60 s long-walk video (stride 2,
-    150-frame chunks) the global mapper drifted 10-25 degrees in rotation within a minute and the incremental
+    150-frame chunks) the global mapper drifted 2-13 degrees in rotation within a minute and the incremental
     one stayed within 3 degrees (ATE 0.97 % of the path against 2.0 %), in the same time."""
     global_ba_ratio: float = 1.1
     """Incremental mapper: a global bundle adjustment whenever the model grew by this factor (COLMAP's 1.1)."""
