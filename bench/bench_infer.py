@@ -67,6 +67,18 @@ def make_video(args: argparse.Namespace, root: Path) -> Path:
     return path
 
 
+def train_default_models() -> None:
+    """Train the default runs if they are missing, before anything is timed (that time is not counted)."""
+    from egoego_lib.pipeline.infer import load_models
+
+    t0 = time.perf_counter()
+    models = load_models()
+    if models.trained:
+        print(
+            f"trained the default {', '.join(models.trained)} on first use: {time.perf_counter() - t0:.1f} s (not counted)"
+        )
+
+
 def one_long_video(video: Path, samples: int, out_json: Path) -> None:
     """Child process: infer on one long-walk sequence folder; timings and per-minute accuracy to JSON."""
     import numpy as np
@@ -143,16 +155,9 @@ def one_long_video(video: Path, samples: int, out_json: Path) -> None:
 def scaling(args: argparse.Namespace) -> int:
     """``--minutes``: the long-video table (module docstring)."""
     from egoego_lib.paths import OUTPUTS
-    from egoego_lib.pipeline.infer import load_models
     from egoego_lib.synth.long_walk import LongWalkConfig, make_long_walk
 
-    t0 = time.perf_counter()
-    models = load_models()  # trains the default runs if missing (not counted)
-    if models.trained:
-        print(
-            f"trained the default {', '.join(models.trained)} on first use: {time.perf_counter() - t0:.1f} s"
-        )
-    del models
+    train_default_models()
     rows = []
     for minutes in args.minutes:
         seconds = 60.0 * minutes
@@ -292,16 +297,9 @@ def main() -> int:
 
     from egoego_lib.infer import STAGES, InferOptions, infer_video
     from egoego_lib.paths import OUTPUTS
-    from egoego_lib.pipeline.infer import load_models
 
     video = make_video(args, OUTPUTS / "bench" / "infer")
-    t0 = time.perf_counter()
-    models = load_models()  # trains the default runs if missing (not counted)
-    if models.trained:
-        print(
-            f"trained the default {', '.join(models.trained)} on first use: {time.perf_counter() - t0:.1f} s (not counted)"
-        )
-    del models
+    train_default_models()
     with tempfile.TemporaryDirectory(prefix="bench_infer_") as tmp:
         raw = Path(tmp) / "my_video.mp4"
         shutil.copy(video, raw)

@@ -148,46 +148,82 @@ def align_to_track(
     return ChunkAlignment(None, len(both), residual, rot, ", ".join(problems))
 
 
+@dataclass(frozen=True)
+class JoinLimits:
+    """When a chunk joins the track (:func:`align_to_track`'s limits)."""
+
+    min_common: int = 10
+    max_residual: float = 0.05
+    max_rotation_deg: float = 5.0
+    loose_residual: float | None = 0.3
+    loose_rotation_deg: float | None = 10.0
+
+
+class ChunkMerger:
+    """Chunks added one at a time (module docstring, steps 2-3): :meth:`trial` says how the next chunk
+    would join without changing anything, :meth:`add` joins it (or starts a new gauge)."""
+
+    def __init__(self, limits: JoinLimits | None = None) -> None:
+        self.limits = limits or JoinLimits()
+        self.models: list[Array] = []
+        """The merged models (full length, NaN where they have no pose)."""
+        self.into: list[int] = []
+        """The model each chunk went into."""
+        self.alignments: list[ChunkAlignment] = []
+        self._prev_stop = 0
+
+    def trial(self, chunk: Float[Array, "T 4 4"]) -> ChunkAlignment:
+        """The alignment ``chunk`` would get (the identity for the first chunk)."""
+        if not self.models:
+            return ChunkAlignment(Sim3(1.0, np.eye(3), np.zeros(3)), int(_finite(chunk).sum()), 0.0, 0.0, "")
+        lim = self.limits
+        return align_to_track(
+            self.models[-1],
+            chunk,
+            lim.min_common,
+            lim.max_residual,
+            lim.max_rotation_deg,
+            lim.loose_residual,
+            lim.loose_rotation_deg,
+        )
+
+    def add(
+        self, chunk: Float[Array, "T 4 4"], frames: tuple[int, int], alignment: ChunkAlignment | None = None
+    ) -> ChunkAlignment:
+        """Join ``chunk`` (mapped frames ``frames = (a, b)``) with ``alignment`` (default: :meth:`trial`'s)."""
+        al = self.trial(chunk) if alignment is None else alignment
+        self.alignments.append(al)
+        a, b = frames
+        if not self.models or al.sim3 is None:
+            self.models.append(np.array(chunk, dtype=np.float64))
+        else:
+            current = self.models[-1]
+            moved = apply_sim3(al.sim3, chunk)
+            switch = a + (self._prev_stop - a) // 2  # the middle of the overlap
+            take = _finite(moved) & ((np.arange(len(moved)) >= switch) | ~_finite(current))
+            current[take] = moved[take]
+        self.into.append(len(self.models) - 1)
+        self._prev_stop = b
+        return al
+
+
 def merge_chunks(
     chunks: list[Float[Array, "T 4 4"]],
     ranges: list[tuple[int, int]],
-    min_common: int = 10,
-    max_residual: float = 0.05,
-    max_rotation_deg: float = 5.0,
-    loose_residual: float | None = 0.3,
-    loose_rotation_deg: float | None = 10.0,
+    limits: JoinLimits | None = None,
 ) -> tuple[list[Array], list[int], list[ChunkAlignment]]:
     """Merge each chunk's main model (full-length arrays, NaN outside the chunk) into as few gauges as
-    alignment allows (module docstring, steps 2-3).
+    alignment allows (module docstring, steps 2-3; :class:`ChunkMerger` all at once).
 
     Returns the merged models (full length), the model each chunk went into, and each chunk's alignment
     (the first chunk's is the identity).
     """
     if len(chunks) != len(ranges) or not chunks:
         raise ValueError(f"need one pose array per range, got {len(chunks)} and {len(ranges)}")
-    models: list[Array] = [np.array(chunks[0], dtype=np.float64)]
-    into = [0]
-    first = ChunkAlignment(Sim3(1.0, np.eye(3), np.zeros(3)), int(_finite(chunks[0]).sum()), 0.0, 0.0, "")
-    alignments = [first]
-    for k in range(1, len(chunks)):
-        current = models[-1]
-        al = align_to_track(
-            current, chunks[k], min_common, max_residual, max_rotation_deg, loose_residual, loose_rotation_deg
-        )
-        alignments.append(al)
-        if al.sim3 is None:
-            models.append(np.array(chunks[k], dtype=np.float64))
-            into.append(len(models) - 1)
-            continue
-        moved = apply_sim3(al.sim3, chunks[k])
-        a, _b = ranges[k]
-        prev_stop = ranges[k - 1][1]
-        switch = a + (prev_stop - a) // 2  # the middle of the overlap
-        has = _finite(moved)
-        take = has & ((np.arange(len(moved)) >= switch) | ~_finite(current))
-        current[take] = moved[take]
-        into.append(len(models) - 1)
-    return models, into, alignments
+    merger = ChunkMerger(limits)
+    for chunk, frames in zip(chunks, ranges, strict=True):
+        merger.add(chunk, frames)
+    return merger.models, merger.into, merger.alignments
 
 
 def expand_strided(

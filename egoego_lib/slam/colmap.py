@@ -41,7 +41,7 @@ from jaxtyping import UInt8
 from egoego_lib.conventions import FPS
 from egoego_lib.geometry.transforms import Sim3
 from egoego_lib.slam.base import SlamQualityWarning, SlamResult
-from egoego_lib.slam.chunks import chunk_ranges, expand_strided, merge_chunks
+from egoego_lib.slam.chunks import ChunkMerger, chunk_ranges, expand_strided
 from egoego_lib.slam.inputs import check_frames
 from egoego_lib.slam.intrinsics import Intrinsics
 from egoego_lib.slam.postprocess import QualityConfig, build_result, find_jumps
@@ -170,23 +170,19 @@ class _Chunk:
     camera_params: list[list[float]]
 
 
-def _joins(chunks: list[_Chunk], ranges: list[tuple[int, int]], m: int) -> bool:
-    """Whether the last chunk joins the track of the ones before it (strictly or loosely)."""
-    mains = [
-        _lift(c.poses[0], a, m, np.nan) if c.poses else np.full((m, 4, 4), np.nan)
-        for c, (a, _b) in zip(chunks, ranges, strict=True)
-    ]
-    _models, _into, alignments = merge_chunks(mains, ranges)
-    return alignments[-1].sim3 is not None
-
-
-def _chunk_jumps(recs: list[Any], n: int, quality: QualityConfig) -> list[str]:
-    """Position and rotation jumps (:func:`~egoego_lib.slam.postprocess.find_jumps`) in the largest model."""
-    if not recs:
+def _chunk_jumps(poses: list[Array], quality: QualityConfig) -> list[str]:
+    """Position and rotation jumps (:func:`~egoego_lib.slam.postprocess.find_jumps`) in the largest model
+    (``poses``: every model's, largest first)."""
+    if not poses:
         return []
-    T = reconstruction_poses(recs[0], n)
+    T = poses[0]
     segment = np.where(np.isfinite(T).all(axis=(1, 2)), 0, -1)
     return find_jumps(np.where(np.isnan(T), 0.0, T), segment, quality)
+
+
+def _main_track(chunk: _Chunk, a: int, m: int) -> Array:
+    """A chunk's largest model lifted to all ``m`` mapped frames (NaN outside the chunk, or everywhere)."""
+    return _lift(chunk.poses[0], a, m, np.nan) if chunk.poses else np.full((m, 4, 4), np.nan)
 
 
 def _lift(local: Array, a: int, m: int, fill: float) -> Array:
@@ -196,20 +192,16 @@ def _lift(local: Array, a: int, m: int, fill: float) -> Array:
 
 
 def _assemble_chunks(
-    chunks: list[_Chunk], ranges: list[tuple[int, int]], m: int
+    chunks: list[_Chunk], ranges: list[tuple[int, int]], m: int, merger: ChunkMerger
 ) -> tuple[list[Array], list[Array], list[tuple[int, Array, Array]], list[dict[str, Any]]]:
     """Models (m, 4, 4), points seen per frame, points (model, xyz, rgb) and per-chunk alignment facts.
 
-    One chunk: its reconstructions as they are. Several: each chunk's largest model is merged into the
-    track (:func:`~egoego_lib.slam.chunks.merge_chunks`); the smaller ones stay separate gauges."""
+    One chunk: its reconstructions as they are. Several: each chunk's largest model, merged into the track
+    as the chunks came (``merger``); the smaller ones stay separate gauges."""
     if len(chunks) == 1:
         c = chunks[0]
         return c.poses, c.counts, [(i, p[0], p[2]) for i, p in enumerate(c.points)], []
-    mains = [
-        _lift(c.poses[0], a, m, np.nan) if c.poses else np.full((m, 4, 4), np.nan)
-        for c, (a, _b) in zip(chunks, ranges, strict=True)
-    ]
-    merged, into, alignments = merge_chunks(mains, ranges)
+    merged, into, alignments = merger.models, merger.into, merger.alignments
     counts = [np.zeros(m, np.int64) for _ in merged]
     for c, (a, _b), k in zip(chunks, ranges, into, strict=True):
         if c.counts:
@@ -339,24 +331,32 @@ class ColmapBackend:
         ranges = ranges or [(0, len(mapped))]
         timings: dict[str, float] = {}
         chunks: list[_Chunk] = []
+        m = len(mapped)
+        merger = ChunkMerger()
         for c, (a, b) in enumerate(self._progress(ranges)):
             sub = frames[mapped[a:b]]
             if scale < 1.0:
                 sub = np.stack([cv2.resize(f, size, interpolation=cv2.INTER_AREA) for f in sub])
             chunk_work = work if len(ranges) == 1 else work / f"chunk_{c:03d}"
             mapper = cfg.mapper if len(ranges) == 1 else (cfg.chunk_mapper or cfg.mapper)
-            chunks.append(self._reconstruct(sub, K, chunk_work, timings, mapper, chunked=len(ranges) > 1))
-            if c > 0 and not _joins(chunks, ranges[: c + 1], len(mapped)):
-                # It would start a new gauge: try the other mapper on the same matches, keep what joins.
-                other: Mapper = "global" if chunks[-1].mapper == "incremental" else "incremental"
-                alt = self._reconstruct(sub, K, chunk_work, timings, other, chunked=True, matched=True)
-                if _joins([*chunks[:-1], alt], ranges[: c + 1], len(mapped)):
-                    alt.fallback = (alt.fallback or {}) | {"rejoined": f"{chunks[-1].mapper} did not join"}
-                    chunks[-1] = alt
+            chunk = self._reconstruct(sub, K, chunk_work, timings, mapper, chunked=len(ranges) > 1)
+            if len(ranges) > 1:
+                track = _main_track(chunk, a, m)
+                joined = merger.trial(track)
+                if joined.sim3 is None:
+                    # It would start a new gauge: try the other mapper on the same matches, keep what joins.
+                    other: Mapper = "global" if chunk.mapper == "incremental" else "incremental"
+                    alt = self._reconstruct(sub, K, chunk_work, timings, other, chunked=True, matched=True)
+                    alt_track = _main_track(alt, a, m)
+                    alt_joined = merger.trial(alt_track)
+                    if alt_joined.sim3 is not None:
+                        alt.fallback = (alt.fallback or {}) | {"rejoined": f"{chunk.mapper} did not join"}
+                        chunk, track, joined = alt, alt_track, alt_joined
+                merger.add(track, (a, b), joined)
+            chunks.append(chunk)
             if len(ranges) > 1 and self.work_dir is None:
                 shutil.rmtree(chunk_work, ignore_errors=True)  # bounded disk: one chunk's images at a time
-        m = len(mapped)
-        models, counts, points, alignment_info = _assemble_chunks(chunks, ranges, m)
+        models, counts, points, alignment_info = _assemble_chunks(chunks, ranges, m, merger)
         if cfg.stride > 1 or m != n:
             models, counts = _expand(models, counts, mapped, n)
         main = chunks[0]
@@ -502,7 +502,8 @@ class ColmapBackend:
                 recs, mapper_used = alt, "incremental"
             fallback["kept"] = mapper_used
         recs = sorted(recs, key=lambda r: -r.num_reg_images())
-        jumps = _chunk_jumps(recs, n, cfg.quality)
+        poses = [reconstruction_poses(r, n) for r in recs]
+        jumps = _chunk_jumps(poses, cfg.quality) if chunked else []
         best = recs[0].num_reg_images() if recs else 0
         tried = fallback is not None
         if chunked and not tried and (jumps or best < cfg.fallback_below * n):
@@ -515,7 +516,8 @@ class ColmapBackend:
                 self._map(other, db, images, work / f"sparse_{other}"), key=lambda r: -r.num_reg_images()
             )
             tick(f"map_{other}", t0)
-            alt_jumps = _chunk_jumps(alt, n, cfg.quality)
+            alt_poses = [reconstruction_poses(r, n) for r in alt]
+            alt_jumps = _chunk_jumps(alt_poses, cfg.quality)
             alt_best = alt[0].num_reg_images() if alt else 0
             fallback = {
                 f"{mapper_used}_registered": best,
@@ -524,11 +526,11 @@ class ColmapBackend:
                 f"{other}_jumps": len(alt_jumps),
             }
             if alt and (len(alt_jumps), -alt_best) < (len(jumps), -best):
-                recs, mapper_used = alt, other
+                recs, poses, mapper_used = alt, alt_poses, other
             fallback["kept"] = mapper_used
         main = recs[0] if recs else None
         return _Chunk(
-            poses=[reconstruction_poses(r, n) for r in recs],
+            poses=poses,
             counts=[points_per_frame(r, n) for r in recs],
             points=[_points([r]) for r in recs],
             reprojection=float(main.compute_mean_reprojection_error()) if main is not None else None,

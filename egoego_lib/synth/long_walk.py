@@ -12,7 +12,7 @@ cannot make the minutes-long videos that ``egoego infer`` must handle. This modu
    only, so the middle is free. The eight is centred in the room and turned by the first of 0, 90, 180,
    270 degrees that keeps every frame on the walkable floor and out of the furniture (the placement filter
    of :class:`~egoego_lib.scene.placement.Placer`); if none fits, the next scene seed is tried.
-3. **Frames.** Rendered from the head at ``size`` x ``size`` and streamed into the encoder in chunks, so
+3. **Frames.** Rendered from the head at ``size`` x ``size`` and streamed into the encoder batch by batch, so
    memory does not grow with the length (no depth is kept).
 
 The output is a sequence folder like the generator's (``video.mp4``, ``motion.npz``, ``camera.json``,
@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,11 +36,12 @@ import numpy as np
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.conventions import FPS, PELVIS
 from egoego_lib.errors import UserError
+from egoego_lib.geometry.gravity import yaw_rotation
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.progress import tqdm
 from egoego_lib.render.camera import T_HEAD_CAM, HeadCamera, camera_poses
 from egoego_lib.scene.base import Scene
-from egoego_lib.scene.placement import PlacementConfig, Placer
+from egoego_lib.scene.placement import Placement, PlacementConfig, Placer
 from egoego_lib.scene.procedural import ProceduralSceneConfig, make_procedural_scene
 from egoego_lib.synth.sequence import trajectory_arrays
 from egoego_lib.synth.walks import figure_eight_heading, procedural_walk
@@ -74,8 +75,6 @@ class LongWalkConfig:
     """Phases of the gait, head scan and arm swing."""
     crf: int = 18
     """H.264 quality (18: visually lossless on these textures)."""
-    chunk: int = 256
-    """Frames rendered at a time."""
     scene_tries: int = 8
     """Scene seeds tried before giving up."""
 
@@ -104,10 +103,9 @@ def long_walk_clip(config: LongWalkConfig) -> MotionClip:
     """The walk itself (centred path, before placement in a room)."""
     n = config.num_frames
     heading = figure_eight_heading(n, config.speed, config.radius)
-    clip = procedural_walk(
+    return procedural_walk(
         n, speed=config.speed, seed=config.seed, name=f"long_walk_{config.seconds:g}s", heading_rad=heading
     )
-    return clip
 
 
 def room_config(config: LongWalkConfig) -> ProceduralSceneConfig:
@@ -125,9 +123,7 @@ def room_config(config: LongWalkConfig) -> ProceduralSceneConfig:
 class LongWalkPlacement:
     scene: Scene
     scene_seed: int
-    yaw_deg: float
-    translation: np.ndarray
-    placer: Placer
+    placement: Placement
 
 
 def place_long_walk(clip: MotionClip, config: LongWalkConfig) -> LongWalkPlacement:
@@ -143,15 +139,15 @@ def place_long_walk(clip: MotionClip, config: LongWalkConfig) -> LongWalkPlaceme
         lift = placer.lift(clip.slice(0, min(clip.num_frames, 600)))  # one gait's lowest points suffice
         cells = scene.floor.cell_centers()
         room_centre = 0.5 * (cells.min(0) + cells.max(0))
-        for yaw_deg in (0.0, 90.0, 180.0, 270.0):
-            yaw = np.radians(yaw_deg)
-            c, s = np.cos(yaw), np.sin(yaw)
-            xy = clip.joints[:, PELVIS, :2] @ np.array([[c, s], [-s, c]])  # R_z(yaw) applied to row vectors
+        for attempt, yaw_deg in enumerate((0.0, 90.0, 180.0, 270.0), start=1):
+            yaw = float(np.radians(yaw_deg))
+            xy = clip.joints[:, PELVIS, :2] @ yaw_rotation(np.asarray(yaw))[:2, :2].T
             path_centre = 0.5 * (xy.min(0) + xy.max(0))
             translation = np.array([*(room_centre - path_centre), lift])
-            _trace, cut = placer.evaluate(clip, float(yaw), translation)
+            trace, cut = placer.evaluate(clip, yaw, translation)
             if cut.keep == clip.num_frames and cut.reason == "end":
-                return LongWalkPlacement(scene, seed, yaw_deg, translation, placer)
+                placement = Placement(True, yaw, translation, trace, placer.threshold, cut, attempt)
+                return LongWalkPlacement(scene, seed, placement)
             tried.append(f"seed {seed} yaw {yaw_deg:g}: {cut.reason} at frame {cut.cut_frame}")
     raise LongWalkError(
         f"no room kept the whole {clip.num_frames}-frame walk ({'; '.join(tried[:8])}); try another "
@@ -179,14 +175,9 @@ def make_long_walk(out: str | Path, config: LongWalkConfig | None = None, progre
     t0 = time.perf_counter()
     clip = long_walk_clip(cfg)
     placed_at = place_long_walk(clip, cfg)
-    placed = clip.with_rigid(_yaw(placed_at.yaw_deg), placed_at.translation)
-    placed = MotionClip(
-        joints=placed.joints,
-        rotations=placed.rotations,
-        fps=placed.fps,
-        name=clip.name,
+    placed = replace(
+        placed_at.placement.apply(clip),
         source=f"procedural_walk (figure eight, r={cfg.radius} m, {cfg.speed} m/s, seed {cfg.seed}); not mocap",
-        licence="CC0-1.0",
     )
     camera = HeadCamera(cfg.size, cfg.size, cfg.fov_deg)
     T_world_cam = camera_poses(placed.joints, placed.rotations)
@@ -201,8 +192,7 @@ def make_long_walk(out: str | Path, config: LongWalkConfig | None = None, progre
             tqdm(total=len(T_world_cam), desc="long walk: render", unit="frame", disable=not progress) as bar,
         ):
             renderer.set_scene(placed_at.scene.mesh)
-            for s in range(0, len(T_world_cam), cfg.chunk):
-                rgb, _depth = renderer.render_many(T_world_cam[s : s + cfg.chunk])
+            for rgb, _depth in renderer.iter_render(T_world_cam):
                 video.write(rgb)
                 bar.update(len(rgb))
         placed.save(partial / "motion.npz")
@@ -248,12 +238,6 @@ def make_long_walk(out: str | Path, config: LongWalkConfig | None = None, progre
     return out
 
 
-def _yaw(yaw_deg: float) -> np.ndarray:
-    from egoego_lib.geometry.gravity import yaw_rotation
-
-    return yaw_rotation(np.asarray(np.radians(yaw_deg)))
-
-
 def _config_json(cfg: LongWalkConfig) -> dict[str, Any]:
     d = asdict(cfg)
     d["room_size"] = list(cfg.room_size)
@@ -272,8 +256,8 @@ def _scene_json(p: LongWalkPlacement, cfg: LongWalkConfig) -> dict[str, Any]:
             "licence": "CC0-1.0",
         },
         "placement": {
-            "yaw_deg": p.yaw_deg,
-            "translation": p.translation.tolist(),
+            "yaw_deg": float(np.degrees(p.placement.yaw)),
+            "translation": p.placement.translation.tolist(),
             "transform": "p_scene = R_z(yaw) @ p_clip + translation",
             "rule": "figure eight centred in the room; first yaw of 0/90/180/270 that keeps every frame",
         },

@@ -31,22 +31,28 @@ from egoego_lib.synth import procedural_walk
 N, SIZE = 48, 128
 
 
-@pytest.fixture(scope="module")
-def sequence(tmp_path_factory) -> Path:
-    """A sequence folder as `egoego synth` writes it (video.mp4, camera.json, camera_trajectory.npz)."""
-    folder = tmp_path_factory.mktemp("seq")
+def render_walk(clip_frames: int, keep: int, cam: HeadCamera) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``keep`` frames of a placed procedural walk in room 5 through ``cam``: (rgb, T_world_cam)."""
     scene = make_procedural_scene(5)
-    clip = procedural_walk(90, speed=0.9, turn_rate_deg=20.0, seed=3)
-    placement = Placer(scene, PlacementConfig(window=90, min_frames=N, drop_frames=0)).place(
+    clip = procedural_walk(clip_frames, speed=0.9, turn_rate_deg=20.0, seed=3)
+    placement = Placer(scene, PlacementConfig(window=clip_frames, min_frames=keep, drop_frames=0)).place(
         clip, np.random.default_rng(1)
     )
     assert placement.accepted
     placed = placement.apply(clip)
-    T = camera_poses(placed.joints, placed.rotations)[:N]
-    cam = HeadCamera(SIZE, SIZE, 90.0)
+    T = camera_poses(placed.joints, placed.rotations)[:keep]
     with Renderer(cam) as r:
         r.set_scene(scene.mesh)
         rgb, _ = r.render_many(T)
+    return rgb, T
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory) -> Path:
+    """A sequence folder as `egoego synth` writes it (video.mp4, camera.json, camera_trajectory.npz)."""
+    folder = tmp_path_factory.mktemp("seq")
+    cam = HeadCamera(SIZE, SIZE, 90.0)
+    rgb, T = render_walk(90, N, cam)
     write_video(folder / "video.mp4", rgb)
     np.savez(folder / "camera_trajectory.npz", T_world_cam=T)
     (folder / "camera.json").write_text(
@@ -108,19 +114,8 @@ def test_failures_exit_non_zero_with_a_message(tmp_path, capsys):
 
 def test_a_long_video_is_mapped_in_chunks_joined_into_one_track(tmp_path):
     """96 frames mapped at stride 2 in two chunks of 30 mapped frames (the long-video path that
-    `egoego infer` takes beyond 20 s): one gauge, every frame posed, the accuracy of a single piece."""
-    scene = make_procedural_scene(5)
-    clip = procedural_walk(120, speed=0.9, turn_rate_deg=20.0, seed=3)
-    placement = Placer(scene, PlacementConfig(window=120, min_frames=96, drop_frames=0)).place(
-        clip, np.random.default_rng(1)
-    )
-    assert placement.accepted
-    placed = placement.apply(clip)
-    T = camera_poses(placed.joints, placed.rotations)[:96]
-    cam = HeadCamera(SIZE, SIZE, 90.0)
-    with Renderer(cam) as r:
-        r.set_scene(scene.mesh)
-        rgb, _ = r.render_many(T)
+    `egoego infer` takes beyond 20 s): one gauge, nearly every frame posed, a single piece's accuracy."""
+    rgb, T = render_walk(120, 96, HeadCamera(SIZE, SIZE, 90.0))
     K = Intrinsics.from_fov(90.0, SIZE, SIZE)
     cfg = ColmapConfig(stride=2, chunk_frames=30, chunk_overlap=12, overlap=5, num_threads=1)
     work = tmp_path / "work"
@@ -147,17 +142,7 @@ def test_a_distorted_video_is_undistorted_on_input_with_its_lens(tmp_path):
     same video taken as pinhole (`--lens pinhole`)."""
     from egoego_lib.slam.lens import Lens, distort_frames
 
-    scene = make_procedural_scene(5)
-    clip = procedural_walk(90, speed=0.9, turn_rate_deg=20.0, seed=3)
-    placement = Placer(scene, PlacementConfig(window=90, min_frames=N, drop_frames=0)).place(
-        clip, np.random.default_rng(1)
-    )
-    placed = placement.apply(clip)
-    T = camera_poses(placed.joints, placed.rotations)[:N]
-    wide = HeadCamera(2 * SIZE, 2 * SIZE, 130.0)
-    with Renderer(wide) as r:
-        r.set_scene(scene.mesh)
-        rgb, _ = r.render_many(T)
+    rgb, T = render_walk(90, N, HeadCamera(2 * SIZE, 2 * SIZE, 130.0))
     lens = Lens("opencv", (-0.3, 0.08, 0.0, 0.0))
     K = Intrinsics.from_fov(90.0, SIZE, SIZE)
     video = distort_frames(rgb, Intrinsics.from_fov(130.0, 2 * SIZE, 2 * SIZE), K, lens)
