@@ -13,7 +13,7 @@ KERNEL_MPLBACKEND := module://matplotlib_inline.backend_inline
 export PYTHONHASHSEED := 0
 LINT_PATHS := egoego_lib tests notebooks scripts $(wildcard bench)
 
-.PHONY: all venv reproduce report test lint unit notebooks sync format data-tiny bench clean lab browser test-blender
+.PHONY: all venv reproduce rehearsal report test lint unit notebooks sync format data-tiny bench clean lab browser test-blender
 
 all: test
 
@@ -29,6 +29,12 @@ venv: $(STAMP)
 ## figures in each notebook's out_dir, the offline HTML report in outputs/report/index.html).
 reproduce: $(STAMP)
 	$(VENV)/bin/egoego reproduce --profile $(PROFILE)
+
+## Rehearse the full profile end to end on this machine: data_tiny as an AMASS download, sharded synthesis,
+## every model at paper size under torchrun for a few steps, every notebook with configs/rehearsal/
+## (profile full). About 10 minutes on 2 cores; everything under outputs/rehearsal/ (rehearsal.md: times).
+rehearsal: $(STAMP)
+	$(VENV)/bin/egoego rehearse
 
 ## Rebuild outputs/report/ from the last reproduce run without running notebooks.
 report: $(STAMP)

@@ -46,6 +46,7 @@ def import_cmd(
     joint_map: Path | None = None,
     strict_qa: bool = False,
     test_subjects: list[str] | None = None,
+    split: Literal["egoego"] | None = None,
 ) -> int:
     """Import motion capture (BVH of any rig, CMU ASF/AMC, DeepMimic JSON, AMASS npz, native npz; files or
     folders) as native clips on the canonical SMPL-22 body.
@@ -60,7 +61,12 @@ def import_cmd(
             (the error for an unknown skeleton prints the map it needs).
         strict_qa: Fail clips whose QA is implausible instead of importing them with a warning.
         test_subjects: CMU subjects to hold out: also write OUT/split.json (train = every other clip).
+        split: Also write OUT/split.json by AMASS dataset folder: egoego (the release's HuMoR-based split:
+            train CMU, KIT, ACCAD, ...; test MPI_HDM05, SFU, MPI_mosh, Transitions_mocap, HumanEva). Give the
+            AMASS root folder, so that each clip's first folder is its dataset.
     """
+    if split and test_subjects:
+        raise UserError("--split and --test-subjects both write split.json", "give one of them")
     missing = [str(p) for p in sources if not p.exists()]
     if missing:
         raise UserError(
@@ -71,7 +77,7 @@ def import_cmd(
     options = ImportOptions(
         fps=fps, licence=licence, smplx_models=smplx_models, joint_map=joint_map, strict_qa=strict_qa
     )
-    report = import_sources(sources, out, options, test_subjects=tuple(test_subjects or ()))
+    report = import_sources(sources, out, options, test_subjects=tuple(test_subjects or ()), split=split)
     if not report.imported and not existed and out.is_dir() and not any(out.iterdir()):
         out.rmdir()  # made by this call for nothing
     if not report.imported and report.failed:
@@ -134,6 +140,28 @@ def reproduce_cmd(profile: Literal["tiny", "full"] = "tiny", only: list[str] | N
     return 0 if runs and all(r.status == "ok" for r in runs) else 1
 
 
+def rehearse_cmd(only: list[str] | None = None, skip_prepare: bool = False) -> int:
+    """Rehearse the full profile end to end on this machine (configs/rehearsal/, about 15 minutes on 2 CPU
+    cores): data_tiny written as an AMASS download and imported with --split egoego, the ARES dataset made by
+    sharded egoego synth runs, every model trained with the paper preset under torchrun (a few steps), then
+    every notebook with profile full. Everything goes under outputs/rehearsal/; the wall time of each step
+    and notebook is in outputs/rehearsal/rehearsal.md.
+
+    Args:
+        only: Run only the notebooks whose name starts with one of these prefixes (after the preparation).
+        skip_prepare: Reuse the data and runs of an earlier rehearsal (notebooks only).
+    """
+    from egoego_lib.workbook.rehearsal import rehearse
+
+    try:
+        r = rehearse(only=only or (), skip_prepare=skip_prepare)
+    except RuntimeError as e:  # a step failed; its output is above and the record is written
+        print(f"error: rehearsal failed: {e}", file=sys.stderr)
+        return 1
+    print(f"rehearsal: {sum(s.seconds for s in r.record if not s.step.startswith(' ')) / 60:.1f} minutes")
+    return 0
+
+
 def report_cmd(profile: Literal["tiny", "full"] = "tiny", out: Path | None = None) -> int:
     """Rebuild the offline HTML report (outputs/report/index.html) from the last `egoego reproduce` run's
     outputs/notebooks/summary.<profile>.json, without running any notebook.
@@ -163,6 +191,7 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "export": export_command,
     "train": train_command,
     "reproduce": reproduce_cmd,
+    "rehearse": rehearse_cmd,
     "report": report_cmd,
 }
 GROUPS: dict[str, dict[str, Callable[..., object]]] = {

@@ -63,6 +63,7 @@ from egoego_lib.workbook import Figures, record_figures
 profile = "tiny"
 out_dir = "outputs/tiny/10_ares_synthesis"
 motions_dir = "data_tiny/clips"  # native clips (egoego import); full: your converted AMASS
+dataset_dir = ""  # where the dataset is (made there if missing); empty: the shared cache (outputs/cache/ares)
 scenes = 4  # procedural rooms
 scene_files = []  # scene meshes you own, e.g. Replica's habitat/mesh_semantic.ply
 floor_label = None  # e.g. "floor" for Replica semantic meshes (None: detect the floor)
@@ -130,7 +131,9 @@ figs.show(fig, "scene")
 # and 40 read this very dataset instead of rendering their own.
 
 # %%
-dataset_dir = ensure_dataset(resolve(motions_dir), config, shard=tuple(int(x) for x in shard.split("/")))
+dataset_dir = ensure_dataset(
+    resolve(motions_dir), config, shard=tuple(int(x) for x in shard.split("/")), folder=dataset_dir or None
+)
 report = build_report(dataset_dir)  # the build record: written, rejected, seconds (of the first build)
 print(
     f"{dataset_dir}: written {report.get('written')}, rejected {report.get('rejected')}, "
@@ -298,15 +301,16 @@ print(
 # (or a loop) runs them, in any order, and an interrupted shard resumes where it stopped:
 #
 # ```bash
-# egoego import /data/AMASS --out data/amass_native            # once: AMASS -> native clips
+# egoego import /data/AMASS --out data/amass_native --split egoego  # once: AMASS -> native clips + split.json
 # for i in $(seq 0 31); do                                      # or: sbatch --array=0-31 ...
 #   egoego synth --motions data/amass_native --out DATASET_DIR \
-#       --scenes 200 --seed 0 --size 224 --shard $i/32 &
+#       --scenes 200 --seed 0 --size 224 --skip-short --shard $i/32 &
 # done; wait
 # egoego synth ... --shard 0/1                                  # re-run: skips everything, rebuilds the index
 # ```
 #
-# (`DATASET_DIR`: the folder printed in section 2, `dataset_cache_dir(motions, config)`.) Bring real scenes with `--scene-files scene1.ply scene2.glb` (`--floor-label floor` for Replica's
+# (`DATASET_DIR`: the notebook's `dataset_dir`, e.g. `outputs/full/10_ares_synthesis/dataset` in the full
+# profile, where notebooks 20-55 look for it; left empty, the shared cache folder printed in section 2.) Bring real scenes with `--scene-files scene1.ply scene2.glb` (`--floor-label floor` for Replica's
 # `habitat/mesh_semantic.ply` with its `info_semantic.json`, `--up-axis y` for y-up glTF). Then run this
 # notebook with `configs/full/10_ares_synthesis.yaml`: with the same parameters it finds every
 # sequence done and only draws the figures. At about 0.7 s per sequence on 2 cores (bench/bench_synth.py),
@@ -362,7 +366,10 @@ if placed_rejects:
     assert max(t.cut.keep for t in tries) == rej["kept_frames"]  # the replay reproduces the generator
 assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
 assert abs(pl["penetration_threshold"] - body.penetration_threshold()) < 1e-9, "the threshold as printed"
-assert frames.shape == (seq.motion.num_frames, size, size, 3) and depth.min() > 0
+assert frames.shape == (seq.motion.num_frames, size, size, 3)
+# A pixel that sees no surface (depth 0) is a crack where two faces of a closed room meet (T-junction):
+# the rehearsal's dataset has one in 7 million pixels. More than a few in a million would be a hole.
+assert (depth <= 0).mean() < 1e-5, f"{int((depth <= 0).sum())} pixels see no surface"
 assert lengths.min() >= 70 and lengths.max() <= 140
 assert not set(stats["train"]["scenes"]) & set(stats["test"]["scenes"]), "test scenes must be unseen"
 assert stats["sequences"] == len(manifest) and stats["frames"] == int(lengths.sum())

@@ -33,6 +33,8 @@
 # sequences (SLAM results shared with notebook 20), against two ground-truth-free priors.
 
 # %%
+from dataclasses import replace
+
 import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
@@ -61,6 +63,7 @@ heldout_data = "data_tiny"  # clips never trained on, through simulated SLAM
 heldout_split = "test"
 heldout_seeds = 10  # simulated SLAM gauges per held-out clip
 motions_dir = "data_tiny/clips"  # the ARES-tiny dataset (shared with notebooks 10 and 20)
+dataset_dir = ""  # an ARES dataset (egoego synth); empty: the shared one of motions_dir and scenes
 scenes = 4
 seed = 0
 split = "test"
@@ -68,6 +71,7 @@ max_sequences = 4  # real SLAM on the ARES test sequences (cached; notebook 20 r
 side_view_sequence = (
     ""  # the test sequence of the side view (section 5); empty: the one that travels farthest
 )
+quality_checks = True  # the checks of what training achieved (off in the rehearsal: runs of a few steps)
 
 # %%
 out = resolve(out_dir)
@@ -87,7 +91,10 @@ print(f"excluded from training (the ARES-tiny test motions): {config.data.exclud
 # target is the world up in the augmented frame.
 
 # %%
-pool, examples = augmented_examples(config.data, config.model.window, seed)
+# at most 2048 tracks of the pool are drawn here (the full profile trains on 65,536: 1.5 minutes to make)
+pool, examples = augmented_examples(
+    replace(config.data, pool=min(config.data.pool, 2048)), config.model.window, seed
+)
 lengths = pool["valid"].sum(1)
 print(f"{len(lengths)} tracks, {lengths.min()}-{lengths.max()} poses, {int(lengths.sum())} frames in all")
 fig = plt.figure(figsize=(12, 4))
@@ -156,7 +163,11 @@ print(f"{sim['tracks']} tracks from {sim['clips']}")
 # section 3 is mostly the motions: a cartwheel, a get-up that starts lying on the floor.
 
 # %%
-dataset = ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
+dataset = (  # the full profile's is notebook 10's dataset_dir
+    resolve(dataset_dir)
+    if dataset_dir
+    else ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
+)
 real = gravity_errors_real(dataset, run.model, split, max_sequences)
 print(
     markdown_table(
@@ -349,8 +360,9 @@ display(
 # These cells check the run and record its key numbers for the summary; nothing to learn here.
 
 # %%
-assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "GravityNet did not learn"
-assert sim["gravitynet_first_deg"] < 45.0, "GravityNet is no better than a coin toss on held-out clips"
+if quality_checks:
+    assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "GravityNet did not learn"
+    assert sim["gravitynet_first_deg"] < 45.0, "GravityNet is no better than a coin toss on held-out clips"
 assert angle(gravity_alignment(ups["GravityNet"]) @ ups["GravityNet"], UP) < 1e-6, "R_g takes the up to +z"
 record_figures(
     out,

@@ -69,12 +69,14 @@ train_steps = None  # override the profile's optimiser steps
 run_dir = ""  # a trained HeadNet run to use instead of training
 gravitynet_run = ""  # a trained GravityNet run; empty: the profile's cached run (notebook 30)
 motions_dir = "data_tiny/clips"  # the ARES-tiny dataset (shared with notebooks 10, 20, 30)
+dataset_dir = ""  # an ARES dataset (egoego synth); empty: the shared one of motions_dir and scenes
 scenes = 4
 seed = 0
 split = "test"
 max_sequences = 4  # all four unseen-room test sequences of ARES-tiny (notebook 20 runs SLAM on the same set)
 gravity_mode = "first"  # GravityNet on the first 121 SLAM poses (official) or "average" (windows every 30)
 headnet_loss = "paper"  # HeadNet's training loss: "paper" (L1 terms) or "release" (squared L2 + quaternion)
+quality_checks = True  # the checks of what training achieved (off in the rehearsal: runs of a few steps)
 
 # %%
 out = resolve(out_dir)
@@ -83,7 +85,11 @@ out.mkdir(parents=True, exist_ok=True)
 config = resolve_config(
     "headnet", profile, data=train_data or None, steps=train_steps, seed=seed, headnet_loss=headnet_loss
 )
-dataset = ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
+dataset = (  # the full profile's is notebook 10's dataset_dir
+    resolve(dataset_dir)
+    if dataset_dir
+    else ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
+)
 print(f"model: d_model {config.model.d_model}, window {config.model.window} pairs, loss {config.model.loss}")
 print(f"features: {config.model.features}")
 
@@ -430,7 +436,8 @@ display(
 # These cells check the run and record its key numbers for the summary; nothing to learn here.
 
 # %%
-assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "HeadNet did not learn"
+if quality_checks:
+    assert hist[-1]["loss"] < 0.7 * hist[0]["loss"], "HeadNet did not learn"
 assert all(d < 1e-6 for d in hand_vs_library.values()), f"the by-hand hybrid differs: {hand_vs_library}"
 for row in ROWS:  # the per-frame errors average to the table's T_head
     assert (
@@ -448,6 +455,7 @@ record_figures(
     abs_scale_rel_err=round(d["abs_scale_rel_err"], 4),
     gravity_err_deg=round(d["gravity_err_deg"], 2),
 )
-# robust facts: HeadNet's scale beats taking SLAM units as metres by far; rotations stay bounded
-assert ours["official"]["slam+S"]["T_head"] < ours["official"]["slam"]["T_head"]
+# robust facts of a trained HeadNet: its scale beats taking SLAM units as metres by far; rotations stay bounded
+if quality_checks:
+    assert ours["official"]["slam+S"]["T_head"] < ours["official"]["slam"]["T_head"]
 assert all(np.isfinite(x[m]) for v in ours.values() for x in v.values() for m in ("O_head", "T_head"))

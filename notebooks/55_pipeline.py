@@ -172,7 +172,7 @@ if profile != "tiny" and not all(given.values()):
     raise ValueError(f"the {profile} profile trains nothing here: give {', '.join(missing)}")
 paths = {k: resolve(given[k]) if given[k] else cached_run(configs[k]) for k in configs}
 models = PipelineModels.load(**paths, representation="official" if release else None)
-rows_trained = training_rows(configs["posereg"].data)
+rows_trained = training_rows(models.posereg.config.data)  # what the given run trained on
 ares = f"{len(rows_trained)} ARES sequences ({sum(r['frames'] for _, r in rows_trained)} frames)"
 baselines = {"PoseReg": models.posereg, "Kinpoly-OF": models.kinpoly_of}
 parts = {

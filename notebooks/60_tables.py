@@ -207,7 +207,10 @@ facts = {
     "EE w/ GT head T_head, mm": f"{sources['pipeline']['gt_head/EgoEgo']['T_head']:.1f} "
     f"(paper {PAPER['table5']['EgoEgo w/ GT head']['ARES/T_head']})",
 }
-sampler = read_figures(resolve(f"outputs/{profile}/50_diffusion"))
+# notebook 50's figures lie beside its metrics JSON (the tiny profile's: outputs/tiny/50_diffusion)
+sampler = read_figures(
+    resolve(stage2_json).parent if stage2_json else resolve(f"outputs/{profile}/50_diffusion")
+)
 if sampler.get("ddim50_speedup"):
     facts["DDIM-50 vs DDPM-1000, seconds per window (notebook 50)"] = (
         f"{sampler['ddim50_speedup']:.0f}x faster ({sampler['ddpm_seconds_per_window']:.1f} s for DDPM-1000)"

@@ -10,6 +10,7 @@ train_steps: null
 run_dir: outputs/runs/full_headnet
 gravitynet_run: outputs/runs/full_gravitynet
 motions_dir: data/amass_native
+dataset_dir: outputs/full/10_ares_synthesis/dataset
 scenes: 200
 seed: 0
 split: test

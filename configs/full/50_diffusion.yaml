@@ -1,6 +1,6 @@
 # notebooks/50_diffusion, full profile: the paper-size denoiser (~11 M parameters) and the official
 # optimisation (800k steps, batch 64, Adam 2e-4, EMA 0.995 every 10 steps) on your AMASS converted to
-# native clips with a split.json holding the HuMoR split (egoego import /data/AMASS --out data/amass_native).
+# native clips with a split.json holding the HuMoR split (egoego import /data/AMASS --out data/amass_native --split egoego).
 # Train first, on GPUs with torchrun, then point run_dirs at the runs (otherwise the notebook trains them):
 #   torchrun --nproc_per_node 8 -m egoego_lib.train diffusion --profile full \
 #       --data data/amass_native:train --out outputs/runs/full_diffusion   (same for avatarposer, kinpoly_head;

@@ -504,10 +504,17 @@ def import_sources(
     options: ImportOptions = ImportOptions(),
     progress: bool = True,
     test_subjects: Sequence[str] = (),
+    split: str | None = None,
 ) -> ImportReport:
     """Import files and folders into ``out_dir``: one npz per clip plus ``index.jsonl`` (merged with an
     existing index by clip name). Bad files are listed in the report and never leave a partial npz.
-    ``test_subjects`` (CMU subject numbers): also write ``split.json`` holding those subjects out."""
+    ``test_subjects`` (CMU subject numbers): also write ``split.json`` holding those subjects out.
+    ``split`` (a name of :data:`DATASET_SPLITS`, e.g. ``egoego``): also write ``split.json`` by AMASS
+    dataset folder (the first folder below the scanned one)."""
+    if test_subjects and split:
+        raise ValueError("give test_subjects or split, not both: each writes split.json")
+    if split is not None and split not in DATASET_SPLITS:
+        raise ValueError(f"unknown split {split!r}: one of {sorted(DATASET_SPLITS)}")
     out_dir = Path(out_dir)
     created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -557,7 +564,68 @@ def import_sources(
     write_jsonl_atomic(index_path, rows)
     if test_subjects:
         write_subject_split(out_dir, rows, test_subjects)
+    if split is not None:
+        write_dataset_split(out_dir, rows, split)
     return report
+
+
+@dataclass(frozen=True)
+class DatasetSplit:
+    """A split of AMASS by dataset folder (the folder names of the AMASS download)."""
+
+    train: tuple[str, ...]
+    test: tuple[str, ...]
+    source: str
+    """Where the lists come from."""
+
+
+DATASET_SPLITS: dict[str, DatasetSplit] = {
+    "egoego": DatasetSplit(
+        train=(
+            "CMU",
+            "MPI_Limits",
+            "TotalCapture",
+            "Eyes_Japan_Dataset",
+            "KIT",
+            "BioMotionLab_NTroje",
+            "BMLmovi",
+            "EKUT",
+            "ACCAD",
+        ),
+        test=("MPI_HDM05", "SFU", "MPI_mosh", "Transitions_mocap", "HumanEva"),
+        source="the release's utils/data_utils/process_amass_dataset.py (HuMoR train / val + test); "
+        "BMLhandball, DanceDB, DFaust_67, SSM_synced, TCD_handMocap are in neither",
+    ),
+}
+"""Named splits for ``egoego import --split``; a dataset folder in neither list is left out of both."""
+
+
+def write_dataset_split(out_dir: Path, rows: Sequence[dict], name: str) -> Path:
+    """``split.json`` by AMASS dataset folder (each index row's ``folder``): ``train`` / ``test`` = the clips
+    of :data:`DATASET_SPLITS` ``[name]``'s folders; clips of other folders are listed under ``unused``."""
+    spec = DATASET_SPLITS[name]
+    side = {f: "train" for f in spec.train} | {f: "test" for f in spec.test}
+    out: dict[str, list[str]] = {"train": [], "test": [], "unused": []}
+    for r in rows:
+        out[side.get(r.get("folder", ""), "unused")].append(r["name"])
+    if not out["train"] or not out["test"]:
+        found = sorted({r.get("folder", "") for r in rows})
+        raise ClipError(
+            f"{out_dir}: the {name} split needs clips in both a train and a test folder; the dataset "
+            f"folders found are {found} (train: {list(spec.train)}, test: {list(spec.test)}): give the AMASS "
+            "root folder, so that each clip's first folder below it is its dataset"
+        )
+    folders = sorted({r.get("folder", "") for r in rows})
+    return write_json_atomic(
+        out_dir / "split.json",
+        {
+            **{k: sorted(v) for k, v in out.items()},
+            "split": name,
+            "train_folders": [f for f in folders if side.get(f) == "train"],
+            "test_folders": [f for f in folders if side.get(f) == "test"],
+            "source": spec.source,
+        },
+    )
 
 
 def write_subject_split(out_dir: Path, rows: Sequence[dict], test_subjects: Sequence[str]) -> Path:

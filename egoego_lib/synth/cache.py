@@ -30,7 +30,7 @@ from typing import Any
 from egoego_lib.atomic import write_json_atomic
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.synth.config import SynthConfig
-from egoego_lib.synth.dataset import list_motions, make_plan
+from egoego_lib.synth.dataset import SynthInputError, list_motions, make_plan
 from egoego_lib.synth.generator import FORMAT, synthesize
 
 CACHE = OUTPUTS / "cache"
@@ -80,15 +80,25 @@ def ensure_dataset(
     root: str | Path | None = None,
     shard: tuple[int, int] = (0, 1),
     progress: bool = False,
+    folder: str | Path | None = None,
 ) -> Path:
     """The folder of the ARES dataset of ``motions_dir`` and ``config``, generated first if needed.
+    ``folder``: generate it there instead of the cache (e.g. where sharded ``egoego synth --out`` runs
+    wrote it; a folder holding another dataset is refused).
 
     A complete dataset (``cache.json`` present) is returned at once. Otherwise the generator runs
     (``shard`` = (i, n) runs one shard only; the folder is marked complete when a (0, 1) run or the
     last missing shard finishes) and the build report is recorded in ``cache.json``.
     """
-    folder = dataset_cache_dir(motions_dir, config, root)
+    fingerprint = dataset_fingerprint(motions_dir, config)
+    folder = resolve(folder) if folder else dataset_cache_dir(motions_dir, config, root)
     if (folder / COMPLETE).is_file():
+        made = build_report(folder).get("fingerprint")
+        if made != fingerprint:
+            raise SynthInputError(
+                f"{folder}: holds another ARES dataset (fingerprint {made}, these motions and settings make "
+                f"{fingerprint}): give another folder, or the settings it was made with"
+            )
         return folder
     with _locked(folder.parent / f".{folder.name}.lock"):
         if (folder / COMPLETE).is_file():  # another process finished it while we waited
@@ -99,7 +109,7 @@ def ensure_dataset(
             write_json_atomic(
                 folder / COMPLETE,
                 {
-                    "fingerprint": folder.name,
+                    "fingerprint": fingerprint,
                     "motions_dir": str(resolve(motions_dir)),
                     "config_digest": config.digest,
                     "written": report.written,

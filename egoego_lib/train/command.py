@@ -45,13 +45,15 @@ def resolve_config(
     seed: int | None = None,
     representation: Literal["official", "head_relative"] | None = None,
     headnet_loss: Literal["paper", "release"] | None = None,
+    pool: int | None = None,
 ) -> TrainConfig:
     """The profile's config with the given overrides (``None`` = keep the profile's value).
 
     ``data``: clip folders (stage 2, GravityNet) or ARES dataset folders (HeadNet: they replace the
     profile's datasets); ``holdout``: clip names (stage 2, GravityNet) or sequence ids (HeadNet);
     ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet); ``headnet_loss``:
-    HeadNet's loss (the paper's L1 terms or the release's squared L2 + quaternion)."""
+    HeadNet's loss (the paper's L1 terms or the release's squared L2 + quaternion); ``pool``: GravityNet's
+    precomputed simulated-SLAM tracks (the full profile's 65,536 take about 1.5 minutes to make on 2 cores)."""
     cfg = default_config(model, profile)
     d = cfg.data
     if headnet_loss is not None:
@@ -60,6 +62,12 @@ def resolve_config(
         cfg = replace(cfg, model=replace(cfg.model, loss=headnet_loss))
     if representation is not None and not isinstance(d, DataConfig):
         raise ValueError(f"--representation applies to stage-2 models, not {model}")
+    if pool is not None:
+        if not isinstance(d, GravityDataConfig):
+            raise ValueError(f"--pool applies to GravityNet, not {model}")
+        if pool < 1:
+            raise ValueError(f"--pool must be >= 1, got {pool}")
+        d = replace(d, pool=pool)
     if isinstance(d, HeadDataConfig):
         if data:
             d = replace(d, datasets=(), folders=tuple(str(p) for p in data))
@@ -111,6 +119,7 @@ def train_command(
     stride: int | None = None,
     seed: int | None = None,
     representation: Literal["official", "head_relative"] | None = None,
+    pool: int | None = None,
     progress: bool = True,
 ) -> int:
     """Train a model with the one training loop: a stage-2 model (EgoEgo diffusion or a baseline, head to
@@ -137,6 +146,7 @@ def train_command(
         seed: Seed of initial weights, data order and diffusion noise.
         representation: Stage-2 models: head_relative (every profile's default) or official (the release's
             windows, min-max, no frame-difference loss).
+        pool: GravityNet: simulated-SLAM tracks made before training (profile default: tiny 2048, full 65536).
         progress: Show a progress bar.
     """
     try:
@@ -152,6 +162,7 @@ def train_command(
             stride,
             seed,
             representation,
+            pool=pool,
         )
     except ValueError as e:  # the options themselves (e.g. --steps 0, --stride for GravityNet)
         raise UserError(f"options: {e}", "fix the option (see egoego train --help)") from None

@@ -32,7 +32,8 @@ __all__ = ["Figures", "notebook_list", "read_figures", "record_figures", "run_no
 
 NOTEBOOKS = REPO_ROOT / "notebooks"
 CONFIGS = REPO_ROOT / "configs"
-Profile = Literal["tiny", "full"]
+Profile = Literal["tiny", "full", "rehearsal"]
+"""``rehearsal``: configs/rehearsal/, the full profile's paths at a few steps (:mod:`.rehearsal`)."""
 
 
 def notebook_list(notebook_dir: Path = NOTEBOOKS) -> list[Path]:
@@ -45,8 +46,8 @@ def notebook_parameters(notebook: Path, profile: Profile, outputs: Path = OUTPUT
     profile), plus the runner's ``profile`` and ``out_dir`` (``<outputs>/<profile>/<stem>``)."""
     cfg = CONFIGS / profile / f"{notebook.stem}.yaml"
     params = (yaml.safe_load(cfg.read_text()) or {}) if cfg.exists() else {}
-    if profile == "full" and not cfg.exists():
-        raise FileNotFoundError(f"{cfg}: the full profile needs a parameter file for {notebook.name}")
+    if profile != "tiny" and not cfg.exists():
+        raise FileNotFoundError(f"{cfg}: the {profile} profile needs a parameter file for {notebook.name}")
     params.setdefault("profile", profile)
     params.setdefault("out_dir", str(outputs / profile / notebook.stem))
     return params
