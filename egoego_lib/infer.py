@@ -433,7 +433,7 @@ def infer_video(
             :class:`~egoego_lib.slam.inputs.SlamInput`.
         out: the output folder (created).
         intrinsics: ``"fx,fy,cx,cy"`` in pixels; or ``fov``: vertical field of view, degrees. A raw video
-            needs one of them.
+            without either gets its focal length estimated (:mod:`egoego_lib.slam.focal`, with a warning).
         lens: lens distortion (``opencv:k1,k2,p1,p2[,k3]`` or ``fisheye:k1,k2,k3,k4``,
             :mod:`egoego_lib.slam.lens`): the frames are undistorted to a pinhole camera on input.
         options: :class:`InferOptions`.
@@ -490,6 +490,9 @@ def _run(
         inp = video if isinstance(video, SlamInput) else load_input(video, intrinsics, fov, lens=lens)
         facts["source"] = str(inp.source)
         facts["input_fps"] = inp.fps
+        if inp.focal_estimate is not None:  # no intrinsics came with the video
+            report.warnings.append(next(n for n in inp.notes if "self-calibration" in n))
+            facts["focal_estimate"] = inp.focal_estimate
         inp, note = resample_to_fps(inp)
         if note:
             report.warnings.append(note)
@@ -680,6 +683,8 @@ def infer_command(
         samples: Body samples to draw (all are written; the video shows sample 0).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels.
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+            Without either (and no camera.json), the focal length is estimated by SLAM self-calibration on
+            the first seconds (a warning; the estimate is in the summary).
         lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
             --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input, and
             the ego video in side_by_side.mp4 is the undistorted one.

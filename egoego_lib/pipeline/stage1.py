@@ -594,6 +594,8 @@ def head_command(
             sequence folders only).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels (overrides camera.json).
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+            Without either (and no camera.json), the focal length is estimated by SLAM self-calibration on
+            the first seconds (a warning; the estimate is in the summary).
         lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
             --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input.
         gravitynet: GravityNet run folder (default: the tiny-profile run, trained on first use, ~1 min).

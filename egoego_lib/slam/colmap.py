@@ -88,6 +88,13 @@ class ColmapConfig:
     one stayed within 3 degrees (ATE 0.97 % of the path against 2.0 %), in the same time."""
     global_ba_ratio: float = 1.1
     """Incremental mapper: a global bundle adjustment whenever the model grew by this factor (COLMAP's 1.1)."""
+    refine_focal: bool = False
+    """Refine the focal length (and the distortion of a radial ``camera_model``) in bundle adjustment:
+    self-calibration, the given intrinsics are only the starting guess and the result's
+    ``camera_params_after`` holds the estimate. Off: known intrinsics stay frozen."""
+    camera_model: Literal["PINHOLE", "RADIAL"] = "PINHOLE"
+    """COLMAP camera model: PINHOLE (fx, fy, cx, cy) or RADIAL (f, cx, cy, k1, k2: OpenCV's k1, k2 without
+    tangential terms; starts at k = 0), for self-calibration of a distorted video."""
     verbose: bool = False
     """Let COLMAP's glog messages through."""
     quality: QualityConfig = field(default_factory=QualityConfig)
@@ -446,8 +453,12 @@ class ColmapBackend:
         tick("write", t0)
 
         reader = pycolmap.ImageReaderOptions()
-        reader.camera_model = "PINHOLE"
-        reader.camera_params = K.params()
+        reader.camera_model = cfg.camera_model
+        reader.camera_params = (
+            K.params()
+            if cfg.camera_model == "PINHOLE"
+            else ",".join(repr(float(v)) for v in ((K.fx * K.fy) ** 0.5, K.cx, K.cy, 0.0, 0.0))
+        )
         extraction = pycolmap.FeatureExtractionOptions()
         extraction.num_threads = cfg.num_threads
         extraction.sift.max_num_features = cfg.max_features
@@ -553,19 +564,19 @@ class ColmapBackend:
             opts.mapper.num_threads = cfg.num_threads
             opts.mapper.random_seed = cfg.seed
             ba = opts.mapper.bundle_adjustment
-            ba.refine_focal_length = False  # known intrinsics stay frozen
+            ba.refine_focal_length = cfg.refine_focal  # off: known intrinsics stay frozen
             ba.refine_principal_point = False
-            ba.refine_extra_params = False
+            ba.refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
             recs = pycolmap.global_mapping(db, images, out, opts)
         else:
             opts = pycolmap.IncrementalPipelineOptions()
             opts.num_threads = cfg.num_threads
             opts.random_seed = cfg.seed
-            opts.ba_refine_focal_length = False
+            opts.ba_refine_focal_length = cfg.refine_focal
             opts.ba_refine_principal_point = False
-            opts.ba_refine_extra_params = False
-            opts.mapper.abs_pose_refine_focal_length = False
-            opts.mapper.abs_pose_refine_extra_params = False
+            opts.ba_refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
+            opts.mapper.abs_pose_refine_focal_length = cfg.refine_focal
+            opts.mapper.abs_pose_refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
             opts.max_runtime_seconds = int(cfg.max_mapping_seconds)
             opts.ba_global_frames_ratio = cfg.global_ba_ratio
             opts.ba_global_points_ratio = cfg.global_ba_ratio

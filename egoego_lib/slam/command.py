@@ -111,6 +111,8 @@ def slam_command(
         out: Output trajectory file (.npz).
         intrinsics: Camera intrinsics "fx,fy,cx,cy" in pixels (overrides camera.json).
         fov: Vertical field of view in degrees, principal point at the centre (instead of --intrinsics).
+            Without either (and no camera.json), the focal length is estimated by SLAM self-calibration on
+            the first seconds (a warning; the estimate is in the summary).
         lens: Lens distortion, "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's models, with
             --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input.
         backend: colmap (pycolmap SfM, CPU) or droid (DROID-SLAM, optional, CUDA).
@@ -175,6 +177,7 @@ def slam_command(
         "fps": inp.fps,
         "intrinsics": inp.intrinsics.params(),
         "lens": inp.lens,
+        "focal_estimate": inp.focal_estimate,
         "recorded_intrinsics": None if inp.recorded_intrinsics is None else inp.recorded_intrinsics.params(),
         "trajectory": str(out),
         **run.result.summary(),

@@ -21,7 +21,7 @@ import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from jaxtyping import Float, UInt8
@@ -29,8 +29,13 @@ from jaxtyping import Float, UInt8
 from egoego_lib.conventions import FPS
 from egoego_lib.render.camera import camera_poses
 from egoego_lib.slam.base import SlamInputError, SlamQualityWarning
-from egoego_lib.slam.intrinsics import Intrinsics, resolve_intrinsics
+from egoego_lib.slam.intrinsics import Intrinsics, IntrinsicsError, resolve_intrinsics
 from egoego_lib.slam.lens import Lens, undistort_frames, with_lens_note
+
+
+class FocalEstimateWarning(UserWarning):
+    """The video came without intrinsics: its focal length was estimated (the message has the estimate)."""
+
 
 Array = np.ndarray
 
@@ -62,6 +67,8 @@ class SlamInput:
     lens: str | None = None
     """The lens the frames were undistorted from (``Lens.spec()``), None for a pinhole video."""
     recorded_intrinsics: Intrinsics | None = None
+    focal_estimate: dict[str, Any] | None = None
+    """How the focal length was estimated when no intrinsics came with the video (``FocalEstimate.summary``)."""
     """The video's own intrinsics before undistortion (``intrinsics`` are the undistorted pinhole's)."""
 
     @property
@@ -301,11 +308,14 @@ def load_input(
     max_frames: int | None = None,
     stride: int = 1,
     lens: str | Lens | None = None,
+    estimate_focal: bool = True,
 ) -> SlamInput:
     """Read a video, a sequence folder or a frames folder (see the module docstring).
 
     ``intrinsics`` (``"fx,fy,cx,cy"``) or ``fov`` (vertical, degrees) override camera.json; a
-    video without either raises ("pass --intrinsics or --fov"). ``stride`` keeps every n-th frame
+    video without any of them gets its focal length estimated by SLAM self-calibration
+    (:mod:`egoego_lib.slam.focal`, a warning and ``SlamInput.focal_estimate``; ``estimate_focal=False``
+    raises "pass --intrinsics or --fov" instead). ``stride`` keeps every n-th frame
     (the frame rate is divided accordingly); ``max_frames`` keeps the first frames after striding.
     ``lens`` (``opencv:k1,k2,p1,p2`` / ``fisheye:k1,k2,k3,k4``, :mod:`egoego_lib.slam.lens`; or camera.json's
     ``lens``): the frames are undistorted to a pinhole camera on input, and ``intrinsics`` are that camera's.
@@ -354,10 +364,30 @@ def load_input(
         raise SlamInputError(f"{source}: SLAM needs at least 2 frames, got {len(frames)}")
     h, w = frames.shape[1:3]
     from_file = Intrinsics.from_camera_json(cam_json, str(source / "camera.json")) if cam_json else None
-    K = resolve_intrinsics(w, h, intrinsics, fov, from_file, source=str(source))
     if lens is None and cam_json is not None and cam_json.get("lens"):
         lens = str(cam_json["lens"])
     lens_model = Lens.parse(lens) if isinstance(lens, str) else lens
+    estimate = None
+    if intrinsics is None and fov is None and from_file is None and estimate_focal:
+        if lens_model is not None and not lens_model.is_pinhole:
+            raise IntrinsicsError(
+                f"{source}: a {lens_model.model} lens needs the intrinsics its coefficients belong to: pass "
+                "--intrinsics fx,fy,cx,cy (or --fov) with --lens"
+            )
+        from egoego_lib.slam.focal import FocalEstimateError
+        from egoego_lib.slam.focal import estimate_focal as estimate_focal_length
+
+        try:
+            estimate = estimate_focal_length(frames)
+        except FocalEstimateError as e:
+            raise IntrinsicsError(f"{source} has no camera intrinsics and {e}") from None
+        K = estimate.intrinsics
+        notes.append(estimate.note())
+        warnings.warn(estimate.note(), FocalEstimateWarning, stacklevel=2)
+        if estimate.distorted:  # undistorted below with the estimated lens, as a given one would be
+            lens_model = Lens("opencv", (estimate.k1, estimate.k2, 0.0, 0.0))
+    else:
+        K = resolve_intrinsics(w, h, intrinsics, fov, from_file, source=str(source))
     recorded = None
     if lens_model is not None and not lens_model.is_pinhole:
         recorded = K
@@ -374,4 +404,5 @@ def load_input(
         notes=notes,
         lens=None if recorded is None or lens_model is None else lens_model.spec(),
         recorded_intrinsics=recorded,
+        focal_estimate=None if estimate is None else estimate.summary(),
     )
