@@ -33,8 +33,6 @@
 # sequences (SLAM results shared with notebook 20), against two ground-truth-free priors.
 
 # %%
-from dataclasses import replace
-
 import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
@@ -91,10 +89,7 @@ print(f"excluded from training (the ARES-tiny test motions): {config.data.exclud
 # target is the world up in the augmented frame.
 
 # %%
-# at most 2048 tracks of the pool are drawn here (the full profile trains on 65,536: 1.5 minutes to make)
-pool, examples = augmented_examples(
-    replace(config.data, pool=min(config.data.pool, 2048)), config.model.window, seed
-)
+pool, examples = augmented_examples(config.data, config.model.window, seed)  # at most 2048 of the pool
 lengths = pool["valid"].sum(1)
 print(f"{len(lengths)} tracks, {lengths.min()}-{lengths.max()} poses, {int(lengths.sum())} frames in all")
 fig = plt.figure(figsize=(12, 4))

@@ -75,9 +75,10 @@ class FocalEstimate:
 
     @property
     def distorted(self) -> bool:
-        """Distortion large enough to undistort the frames for (more than 1 % at the image corner)."""
+        """Distortion large enough to undistort the frames for: more than 3 % at the image corner (a pinhole
+        video's estimate reaches 1.4 %; OpenCV k1 = -0.1 makes 20 %)."""
         r2 = (self.intrinsics.width**2 + self.intrinsics.height**2) / (4 * self.intrinsics.fx**2)
-        return abs(self.k1 * r2 + self.k2 * r2**2) > 0.01
+        return abs(self.k1 * r2 + self.k2 * r2**2) > 0.03
 
     def note(self) -> str:
         return (
@@ -93,10 +94,12 @@ class FocalEstimateError(ValueError):
 
 
 def estimate_focal(
-    frames: UInt8[Array, "T H W 3"], config: FocalConfig = FocalConfig(), num_threads: int = 2
+    frames: UInt8[Array, "T H W 3"], config: FocalConfig = FocalConfig(), num_threads: int = 1
 ) -> FocalEstimate:
     """Estimate the focal length of ``frames`` (see the module docstring); raises :class:`FocalEstimateError`
-    when SLAM registers too little of the first seconds to calibrate on."""
+    when SLAM fails or registers too little of the first seconds to calibrate on. One thread by default:
+    COLMAP is bit-reproducible then, so a rerun gets the same intrinsics (and finds its resume cache)."""
+    from egoego_lib.slam.base import SlamError
     from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
 
     assert frames.ndim == 4 and frames.shape[-1] == 3, frames.shape
@@ -121,7 +124,13 @@ def estimate_focal(
 
     with warnings.catch_warnings():  # a partial track is judged below by the registered share
         warnings.simplefilter("ignore")
-        result = ColmapBackend(slam).run(sub, start)
+        try:
+            result = ColmapBackend(slam).run(sub, start)
+        except SlamError as e:
+            raise FocalEstimateError(
+                f"SLAM failed on the first {len(sub)} frames ({e}), so there is nothing to estimate the focal "
+                "length from: pass --intrinsics fx,fy,cx,cy or --fov DEG"
+            ) from None
     params = (result.diagnostics.get("camera_params_after") or [None])[0]
     registered = float(result.registered.mean())
     if not params or registered < config.min_registered:

@@ -18,6 +18,7 @@ see the same batches.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -117,11 +118,12 @@ def augment(
 
 
 def augmented_examples(
-    config: GravityDataConfig, window: int, seed: int, count: int = 3
+    config: GravityDataConfig, window: int, seed: int, count: int = 3, max_pool: int = 2048
 ) -> tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]:
-    """The pool and ``count`` augmented training tracks as GravityNet sees them: (camera positions (n, 3),
-    up vector (3,)) each, from the batch of step 0 (for figures)."""
-    pool = make_pool(config, window, seed)
+    """The first ``max_pool`` tracks of the pool (the full profile's 65,536 take 1.5 minutes to make) and
+    ``count`` augmented training tracks as GravityNet sees them: (camera positions (n, 3), up vector (3,))
+    each, from the batch of step 0 (for figures)."""
+    pool = make_pool(replace(config, pool=min(config.pool, max_pool)), window, seed)
     rows = torch.arange(count)
     _, p, up = augment(
         torch.from_numpy(pool["R"][:count]),

@@ -257,6 +257,14 @@ def train_runs(plan: RehearsalPlan, only: Sequence[str] = ()) -> str:
     return ", ".join(names)
 
 
+PREPARATION = (
+    "AMASS layout + egoego import --split",
+    "egoego synth (shards at once)",
+    "torchrun egoego_lib.train (every model)",
+)
+"""Steps 1-4, by the names the record gives them."""
+
+
 def rehearse(
     plan: RehearsalPlan | None = None,
     only: Sequence[str] = (),
@@ -270,10 +278,12 @@ def rehearse(
     plan = plan or RehearsalPlan.load()
     root.mkdir(parents=True, exist_ok=True)
     r = Rehearsal(plan, root)
+    if skip_prepare and (root / "rehearsal.json").is_file():  # keep the record of the preparation reused
+        earlier = json.loads((root / "rehearsal.json").read_text())["steps"]
+        r.record = [StepRecord(**x) for x in earlier if x["step"] in PREPARATION and x["status"] == "ok"]
     if not skip_prepare:
-        r.step("AMASS layout + egoego import --split", lambda: prepare_data(plan))
-        r.step("egoego synth (shards at once)", lambda: synthesize_shards(plan))
-        r.step("torchrun egoego_lib.train (every model)", lambda: train_runs(plan))
+        for name, fn in zip(PREPARATION, (prepare_data, synthesize_shards, train_runs), strict=True):
+            r.step(name, lambda fn=fn: fn(plan))
     ran: list[StepRecord] = []
 
     summary = root / "notebooks" / "summary.rehearsal.json"

@@ -188,10 +188,13 @@ def test_slam_points_and_cameras_live_in_the_head_track_world(inferred):
 
 
 def test_errors_name_the_stage(runs, tmp_path, capsys):
-    video = runs["video"]
+    # no intrinsics and a camera that never moves: nothing to estimate the focal length from
+    still = np.random.default_rng(0).integers(0, 255, (1, 64, 64, 3), dtype=np.uint8).repeat(40, axis=0)
+    video = write_video(tmp_path / "still.mp4", still)
     assert infer_command(video, tmp_path / "a", progress=False, **_runs(runs)) == 2
     err = capsys.readouterr().err
-    assert "error: input:" in err and "--fov" in err and "--intrinsics" in err
+    assert "error: input:" in err and "estimate the focal length" in err
+    assert "--fov" in err and "--intrinsics" in err and "Traceback" not in err
     (tmp_path / "junk.mp4").write_bytes(b"this is not a video")
     assert infer_command(tmp_path / "junk.mp4", tmp_path / "b", fov=90.0, progress=False, **_runs(runs)) == 2
     err = capsys.readouterr().err

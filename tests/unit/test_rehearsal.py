@@ -149,3 +149,20 @@ def test_a_dataset_folder_holding_another_dataset_is_refused(tmp_path):
     (tmp_path / "cache.json").write_text(json.dumps({"fingerprint": "0123456789abcdef"}))
     with pytest.raises(SynthInputError, match="holds another ARES dataset"):
         ensure_dataset(DATA_TINY / "clips", SynthConfig(scenes=2), folder=tmp_path)
+
+
+def test_a_failing_step_is_recorded_with_its_time_before_the_error_goes_on(tmp_path):
+    from egoego_lib.workbook.rehearsal import Rehearsal
+
+    r = Rehearsal(RehearsalPlan.load(), tmp_path, log=lambda text: None)
+    r.step("first", lambda: "done")
+
+    def broken() -> str:
+        raise RuntimeError("exit 1: egoego synth")
+
+    with pytest.raises(RuntimeError, match="exit 1"):
+        r.step("second", broken)
+    record = json.loads((tmp_path / "rehearsal.json").read_text())
+    assert [(s["step"], s["status"]) for s in record["steps"]] == [("first", "ok"), ("second", "failed")]
+    assert "exit 1: egoego synth" in record["steps"][1]["detail"]
+    assert "| second | failed |" in (tmp_path / "rehearsal.md").read_text()
