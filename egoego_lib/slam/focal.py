@@ -14,6 +14,10 @@ Measured on a rendered walk at 224 x 224 (90-degree camera; ``tests/integration/
   66 % off (the distortion shrinks the image towards the centre, which reads as a longer focal); with the
   radial model the focal was within 2.4 %, 0.4 % and 1.9 % of the truth (pinhole, k1 = -0.1,
   k1 = -0.3) and k1, k2 within 0.02 of the lens's; a distorted video is then undistorted with the estimate.
+
+Where the incremental mapper cannot track the first seconds (a 128 x 128 walk of the tests: nothing
+registered, even with the true intrinsics), the estimate is refused and the error asks for --intrinsics or
+--fov: a wrong focal with a warning would be worse than a clear request.
 """
 
 from __future__ import annotations
@@ -40,8 +44,9 @@ class FocalConfig:
     max_frames: int = 90
     """Frames mapped (the first ones, every ``stride``-th): 90 at stride 2 cover the first 6 s at 30 fps."""
     stride: int = 2
-    min_registered: float = 0.6
-    """Below this share of the frames registered the estimate is refused (too little to calibrate on)."""
+    min_registered: float = 0.9
+    """Below this share of the frames registered the estimate is refused: a partial model calibrates badly
+    (on a hard 128 x 128 walk the global mapper registered 64 % and its focal was 28 % off)."""
     max_features: int = 2048
 
 
