@@ -120,8 +120,12 @@ def test_raw_video_needs_intrinsics_and_gets_the_gt_free_protocol(world, tmp_pat
     video = tmp_path / "mine.mp4"
     shutil.copy(dataset / test["path"] / "video.mp4", video)
     runs = {"gravitynet": root / "gravitynet", "headnet": root / "headnet"}
-    assert head_command(video, tmp_path / "a.npz", **runs) == 2
-    assert "intrinsics" in capsys.readouterr().err
+    # no intrinsics and a camera that never moves: no focal length to estimate (a moving one gets one,
+    # tests/integration/test_slam_focal.py)
+    texture = np.random.default_rng(0).integers(0, 255, (1, 64, 64, 3), dtype=np.uint8)
+    still = write_video(tmp_path / "still.mp4", texture.repeat(40, axis=0))
+    assert head_command(still, tmp_path / "a.npz", **runs) == 2
+    assert "estimate the focal length" in capsys.readouterr().err
     assert head_command(video, tmp_path / "b.npz", protocol="official", fov=90.0, **runs) == 2
     assert "ground-truth" in capsys.readouterr().err
     assert head_command(video, tmp_path / "c.npz", fov=90.0, **runs) == 0
