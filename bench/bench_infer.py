@@ -39,6 +39,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.targets import Target, add_no_fail_flag, finish
 
 TARGET_S = 60.0
@@ -226,17 +227,21 @@ def print_scaling(rows: list[dict], samples: int) -> None:
     )
     keys = list(STAGES)
     print(
-        "| video | frames | wall s | s per video min | peak GB | "
-        + " | ".join(STAGES[k] for k in keys)
-        + " |"
-    )
-    print("|---|---|---|---|---|" + "---|" * len(keys))
-    for r in rows:
-        stages = " | ".join(f"{r['stages'].get(k, 0.0):.1f}" for k in keys)
-        print(
-            f"| {r['minutes']:g} min | {r['frames']} | {r['wall_s']:.1f} | {r['wall_s'] / r['minutes']:.1f} | "
-            f"{r['peak_gb']:.2f} | {stages} |"
+        markdown_table(
+            ("video", "frames", "wall s", "s per video min", "peak GB", *(STAGES[k] for k in keys)),
+            [
+                (
+                    f"{r['minutes']:g} min",
+                    r["frames"],
+                    f"{r['wall_s']:.1f}",
+                    f"{r['wall_s'] / r['minutes']:.1f}",
+                    f"{r['peak_gb']:.2f}",
+                    *(f"{r['stages'].get(k, 0.0):.1f}" for k in keys),
+                )
+                for r in rows
+            ],
         )
+    )
     print(
         "\nSLAM inside stage 1 (s): "
         + "; ".join(
@@ -248,14 +253,23 @@ def print_scaling(rows: list[dict], samples: int) -> None:
         "\n## Accuracy per minute of video (gt_free). T_head: after one Sim(3) over the whole track (drift "
         "shows), and after a Sim(3) per minute (local); MPJPE after the per-minute rotation\n"
     )
-    print("| video | minute | T_head mm | T_head, per-minute Sim(3), mm | MPJPE mm | FS mm |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        for m in r["per_minute"]:
-            print(
-                f"| {r['minutes']:g} min | {m['minute']} | {m['T_head_mm']:.0f} | {m['T_head_local_mm']:.0f} | "
-                f"{m['MPJPE_mm']:.0f} | {m['FS_mm']:.2f} |"
-            )
+    print(
+        markdown_table(
+            ("video", "minute", "T_head mm", "T_head, per-minute Sim(3), mm", "MPJPE mm", "FS mm"),
+            [
+                (
+                    f"{r['minutes']:g} min",
+                    m["minute"],
+                    f"{m['T_head_mm']:.0f}",
+                    f"{m['T_head_local_mm']:.0f}",
+                    f"{m['MPJPE_mm']:.0f}",
+                    f"{m['FS_mm']:.2f}",
+                )
+                for r in rows
+                for m in r["per_minute"]
+            ],
+        )
+    )
     print(
         "\nfiles: "
         + "; ".join(

@@ -73,7 +73,7 @@ import numpy as np
 import torch
 import tyro
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import atomic_write, write_json_atomic
 from egoego_lib.conventions import FPS
 from egoego_lib.errors import nearest_existing
 from egoego_lib.export import FORMATS, ExportFormat, export_clip, export_name
@@ -92,6 +92,7 @@ from egoego_lib.render.body_video import BodyViewConfig, render_body_frames
 from egoego_lib.render.io import VideoWriter
 from egoego_lib.slam.base import SlamInputError
 from egoego_lib.slam.colmap import ColmapConfig
+from egoego_lib.slam.focal import focal_note
 from egoego_lib.slam.inputs import SlamInput, load_input
 from egoego_lib.slam.intrinsics import IntrinsicsError
 from egoego_lib.train.checkpoint import CheckpointError
@@ -491,7 +492,7 @@ def _run(
         facts["source"] = str(inp.source)
         facts["input_fps"] = inp.fps
         if inp.focal_estimate is not None:  # no intrinsics came with the video
-            report.warnings.append(next(n for n in inp.notes if "self-calibration" in n))
+            report.warnings.append(focal_note(inp.focal_estimate))
             facts["focal_estimate"] = inp.focal_estimate
         inp, note = resample_to_fps(inp)
         if note:
@@ -525,7 +526,8 @@ def _run(
         else:
             feats = flow_features(inp.frames, K.K, fcfg, progress=stage.progress)
             if flow_file is not None:
-                _save_npy_atomic(flow_file, feats)
+                with atomic_write(flow_file, "wb") as f:
+                    np.save(f, feats)
     with stage("stage1"), _torch_threads(o.torch_threads), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         slam_dir = slam_cache if slam_cache is not None else cache
@@ -610,13 +612,6 @@ def resume_dir(out: Path, video: str | Path | SlamInput, num_frames: int, *camer
         return None
     key = _key(str(path), st.st_size, st.st_mtime_ns, num_frames, *camera)
     return Path(out) / CACHE_DIR / f"{path.name}-{key}"
-
-
-def _save_npy_atomic(path: Path, array: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".partial.npy")
-    np.save(tmp, array)
-    os.replace(tmp, path)
 
 
 def slam_config(o: InferOptions, num_frames: int) -> ColmapConfig:

@@ -44,6 +44,10 @@ class Sim3:
     t: np.ndarray
     """(3,) translation."""
 
+    @classmethod
+    def identity(cls) -> Sim3:
+        return cls(1.0, np.eye(3), np.zeros(3))
+
     def apply(self, p: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
         return self.scale * np.einsum("ij,...j->...i", self.R, p) + self.t
 

@@ -608,14 +608,13 @@ def write_dataset_split(out_dir: Path, rows: Sequence[dict], name: str) -> Path:
     out: dict[str, list[str]] = {"train": [], "test": [], "unused": []}
     for r in rows:
         out[side.get(r.get("folder", ""), "unused")].append(r["name"])
+    folders = sorted({r.get("folder", "") for r in rows})
     if not out["train"] or not out["test"]:
-        found = sorted({r.get("folder", "") for r in rows})
         raise ClipError(
             f"{out_dir}: the {name} split needs clips in both a train and a test folder; the dataset "
-            f"folders found are {found} (train: {list(spec.train)}, test: {list(spec.test)}): give the AMASS "
+            f"folders found are {folders} (train: {list(spec.train)}, test: {list(spec.test)}): give the AMASS "
             "root folder, so that each clip's first folder below it is its dataset"
         )
-    folders = sorted({r.get("folder", "") for r in rows})
     return write_json_atomic(
         out_dir / "split.json",
         {

@@ -175,7 +175,7 @@ class ChunkMerger:
     def trial(self, chunk: Float[Array, "T 4 4"]) -> ChunkAlignment:
         """The alignment ``chunk`` would get (the identity for the first chunk)."""
         if not self.models:
-            return ChunkAlignment(Sim3(1.0, np.eye(3), np.zeros(3)), int(_finite(chunk).sum()), 0.0, 0.0, "")
+            return ChunkAlignment(Sim3.identity(), int(_finite(chunk).sum()), 0.0, 0.0, "")
         lim = self.limits
         return align_to_track(
             self.models[-1],

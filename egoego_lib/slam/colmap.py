@@ -218,12 +218,7 @@ def _assemble_chunks(
     models, points = list(merged), []
     for c, k, al in zip(chunks, into, alignments, strict=True):
         if c.points:
-            S = al.sim3 or Sim3(1.0, np.eye(3), np.zeros(3))
-            xyz = (
-                S.apply(c.points[0][0].astype(np.float64)).astype(np.float32)
-                if len(c.points[0][0])
-                else c.points[0][0]
-            )
+            xyz = (al.sim3 or Sim3.identity()).apply(c.points[0][0].astype(np.float64)).astype(np.float32)
             points.append((k, xyz, c.points[0][2]))
     for c, (a, _b) in zip(chunks, ranges, strict=True):  # a chunk's smaller models: gauges of their own
         for P, cnt, pts in zip(c.poses[1:], c.counts[1:], c.points[1:], strict=True):
@@ -557,6 +552,7 @@ class ColmapBackend:
 
         cfg = self.config
         out.mkdir(parents=True, exist_ok=True)
+        refine_extra = cfg.refine_focal and cfg.camera_model != "PINHOLE"  # a radial model's k1, k2
         if mapper == "global":
             opts = pycolmap.GlobalPipelineOptions()
             opts.num_threads = cfg.num_threads
@@ -566,7 +562,7 @@ class ColmapBackend:
             ba = opts.mapper.bundle_adjustment
             ba.refine_focal_length = cfg.refine_focal  # off: known intrinsics stay frozen
             ba.refine_principal_point = False
-            ba.refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
+            ba.refine_extra_params = refine_extra
             recs = pycolmap.global_mapping(db, images, out, opts)
         else:
             opts = pycolmap.IncrementalPipelineOptions()
@@ -574,9 +570,9 @@ class ColmapBackend:
             opts.random_seed = cfg.seed
             opts.ba_refine_focal_length = cfg.refine_focal
             opts.ba_refine_principal_point = False
-            opts.ba_refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
+            opts.ba_refine_extra_params = refine_extra
             opts.mapper.abs_pose_refine_focal_length = cfg.refine_focal
-            opts.mapper.abs_pose_refine_extra_params = cfg.refine_focal and cfg.camera_model != "PINHOLE"
+            opts.mapper.abs_pose_refine_extra_params = refine_extra
             opts.max_runtime_seconds = int(cfg.max_mapping_seconds)
             opts.ba_global_frames_ratio = cfg.global_ba_ratio
             opts.ba_global_points_ratio = cfg.global_ba_ratio

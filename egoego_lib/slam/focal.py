@@ -23,7 +23,9 @@ registered, even with the true intrinsics), the estimate is refused and the erro
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from jaxtyping import UInt8
@@ -57,14 +59,17 @@ class FocalEstimate:
     k1: float
     k2: float
     """Estimated radial distortion (OpenCV's k1, k2; 0 for a pinhole video)."""
-    fov_deg: float
-    """Vertical field of view of the estimate."""
     start_fov_deg: float
     frames: int
     """Frames the mapper was given."""
     registered: float
     """Share of them it registered."""
     seconds: float
+
+    @property
+    def fov_deg(self) -> float:
+        """Vertical field of view of the estimate."""
+        return self.intrinsics.fov_y_deg
 
     def summary(self) -> dict[str, float | int]:
         return {
@@ -86,12 +91,18 @@ class FocalEstimate:
         return abs(self.k1 * r2 + self.k2 * r2**2) > 0.03
 
     def note(self) -> str:
-        return (
-            f"no intrinsics given: the focal length was estimated by SLAM self-calibration, "
-            f"fx = fy = {self.intrinsics.fx:.1f} px (vertical field of view {self.fov_deg:.1f} degrees, radial "
-            f"k1 {self.k1:+.3f}, k2 {self.k2:+.3f}; from {self.frames} frames, {100 * self.registered:.0f} % "
-            "registered); pass --intrinsics or --fov (and --lens) if you know them"
-        )
+        return focal_note(self.summary())
+
+
+def focal_note(summary: Mapping[str, Any]) -> str:
+    """The warning for an estimate, from its :meth:`FocalEstimate.summary` (what summaries keep)."""
+    return (
+        f"no intrinsics given: the focal length was estimated by SLAM self-calibration, "
+        f"fx = fy = {summary['fx']:.1f} px (vertical field of view {summary['fov_deg']:.1f} degrees, radial "
+        f"k1 {summary['k1']:+.3f}, k2 {summary['k2']:+.3f}; from {summary['frames']} frames, "
+        f"{100 * summary['registered']:.0f} % registered); pass --intrinsics or --fov (and --lens) if you "
+        "know them"
+    )
 
 
 class FocalEstimateError(ValueError):
@@ -147,5 +158,4 @@ def estimate_focal(
     f = round(float(params[0]) / scale, 1)  # 0.1 px: stable across reruns (RADIAL: f, cx, cy, k1, k2)
     k1, k2 = round(float(params[3]), 4), round(float(params[4]), 4)
     K = Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0, w, h)  # the centre, as Intrinsics.from_fov
-    fov = float(np.rad2deg(2.0 * np.arctan(h / (2.0 * f))))
-    return FocalEstimate(K, k1, k2, fov, config.start_fov_deg, len(sub), registered, time.perf_counter() - t0)
+    return FocalEstimate(K, k1, k2, config.start_fov_deg, len(sub), registered, time.perf_counter() - t0)

@@ -67,9 +67,9 @@ class SlamInput:
     lens: str | None = None
     """The lens the frames were undistorted from (``Lens.spec()``), None for a pinhole video."""
     recorded_intrinsics: Intrinsics | None = None
+    """The video's own intrinsics before undistortion (``intrinsics`` are the undistorted pinhole's)."""
     focal_estimate: dict[str, Any] | None = None
     """How the focal length was estimated when no intrinsics came with the video (``FocalEstimate.summary``)."""
-    """The video's own intrinsics before undistortion (``intrinsics`` are the undistorted pinhole's)."""
 
     @property
     def num_frames(self) -> int:
@@ -383,7 +383,7 @@ def load_input(
             raise IntrinsicsError(f"{source} has no camera intrinsics and {e}") from None
         K = estimate.intrinsics
         notes.append(estimate.note())
-        warnings.warn(estimate.note(), FocalEstimateWarning, stacklevel=2)
+        warnings.warn(notes[-1], FocalEstimateWarning, stacklevel=2)
         if estimate.distorted:  # undistorted below with the estimated lens, as a given one would be
             lens_model = Lens("opencv", (estimate.k1, estimate.k2, 0.0, 0.0))
     else:

@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import write_json_atomic, write_text_atomic
 from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
 
 CONFIG_DIR = REPO_ROOT / "configs" / "rehearsal"
@@ -183,10 +183,11 @@ class Rehearsal:
             self.root / "rehearsal.json",
             {"seconds": round(total, 1), "steps": [r.__dict__ for r in self.record]},
         )
-        (self.root / "rehearsal.md").write_text(
+        write_text_atomic(
+            self.root / "rehearsal.md",
             f"# Rehearsal of the full profile: {total / 60:.1f} minutes\n\n"
             + markdown_table(("step", "status", "seconds", "detail"), rows)
-            + "\n"
+            + "\n",
         )
         return self.root / "rehearsal.json"
 
