@@ -142,7 +142,8 @@ class InferOptions:
     mapper: Literal["global", "incremental"] = "global"
     """SLAM (pycolmap) mapper: global (GLOMAP) or incremental."""
     threads: int = 2
-    """CPU threads for SLAM."""
+    """CPU threads for SLAM (feature extraction, matching, bundle adjustment, writing its frames) and for the
+    diffusion sampler: the cores this run may use (1 on a machine shared with other heavy work)."""
     slam_stride: int = 0
     """SLAM maps every n-th frame and interpolates the rest; 0 = auto: 1 up to ``LONG_VIDEO_FRAMES`` frames,
     2 beyond (on the long-walk video stride 2 was both faster and more accurate)."""
@@ -152,10 +153,12 @@ class InferOptions:
     slam_chunk_overlap: int = 30
     """Mapped frames shared by consecutive SLAM chunks."""
     torch_threads: int = 1
-    """torch CPU threads for HeadNet, GravityNet and the diffusion model (restored after; first-use training
-    keeps the process's setting). The tiny models gain little from a second thread, and OpenMP's waiting
-    threads slow every step down 10-40x when another process holds a core (measured: a batch-4 denoiser
-    step 9 ms with 1 thread, 400 ms with 2 on a busy 2-core machine)."""
+    """torch CPU threads for HeadNet and GravityNet (restored after; first-use training keeps the process's
+    setting). These tiny models gain little from a second thread, and OpenMP's waiting threads slow every
+    step down 10-40x when another process holds a core (measured: a batch-4 denoiser step 9 ms with 1
+    thread, 400 ms with 2 on a busy 2-core machine). The diffusion sampler, a larger model run for 50 steps
+    a window, takes ``threads`` (measured on an idle 2-core machine: a 20 s head track's 4 samples in 6.2 s
+    with 1 thread, 4.4 s with 2, the same samples)."""
     max_points: int = 4000
     """SLAM points drawn in scene.html at most."""
     max_video_height: int = 480
@@ -176,6 +179,8 @@ class InferOptions:
             raise ValueError(f"--steps must be >= 1, got {self.sampler_steps}")
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        if self.threads < 1:
+            raise ValueError(f"--threads must be >= 1, got {self.threads}")
         if self.slam_stride < 0:
             raise ValueError(f"slam_stride must be >= 0 (0 = auto), got {self.slam_stride}")
         if self.max_video_height < 16:
@@ -556,7 +561,7 @@ def _run(
             out / ARTIFACTS["head_summary"], est.summary() | {"trajectory": str(report.files["head"])}
         )
         facts["slam"] = None if est.slam is None else est.slam.summary()
-    with stage("diffusion"), _torch_threads(o.torch_threads):
+    with stage("diffusion"), _torch_threads(o.threads):
         body = m.stage2.predict(est.track.p, est.track.R, o.samples, o.seed, progress=stage.progress)
         assert body.joints.shape == (o.samples, inp.num_frames, 22, 3), body.joints.shape
         report.body = body
@@ -690,7 +695,7 @@ def infer_command(
         diffusion: Diffusion run: "default" (the shipped weights, weights/stage2_diffusion), "tiny" (the
             tiny-profile run) or a run folder.
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
-        threads: CPU threads for SLAM.
+        threads: CPU threads for SLAM and the diffusion sampler (1 on a machine shared with other heavy work).
         slam_stride: SLAM maps every n-th frame (the rest interpolated); 0 = auto: 1, or 2 for videos over
             20 s. Videos over 150 mapped frames are mapped in overlapping chunks (time linear in length).
         slam_cache: Keep / reuse the SLAM result in this folder (one folder per video; default: OUT/.infer-cache).

@@ -123,18 +123,27 @@ def _silence(verbose: bool) -> None:
     pycolmap.logging.stderrthreshold = level
 
 
-def _write_frames(frames: Array, folder: Path) -> list[str]:
+def _write_frames(frames: Array, folder: Path, threads: int = 2) -> list[str]:
+    """The frames as PNG files ``000000.png``, ... (fast compression) for COLMAP's feature extractor, written
+    by ``threads`` threads (OpenCV's encoder releases the GIL: a 2-minute video's 1800 frames 7.7 -> 4 s)."""
     import cv2
 
     folder.mkdir(parents=True, exist_ok=True)
-    names = []
-    for i, f in enumerate(frames):
-        name = f"{i:06d}.png"
-        if not cv2.imwrite(
-            str(folder / name), cv2.cvtColor(f, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1]
-        ):
-            raise OSError(f"{folder / name}: could not write the frame")
-        names.append(name)
+    names = [f"{i:06d}.png" for i in range(len(frames))]
+
+    def write(i: int) -> None:
+        bgr = cv2.cvtColor(np.ascontiguousarray(frames[i]), cv2.COLOR_RGB2BGR)
+        if not cv2.imwrite(str(folder / names[i]), bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+            raise OSError(f"{folder / names[i]}: could not write the frame")
+
+    if threads <= 1 or len(frames) < 8:
+        for i in range(len(frames)):
+            write(i)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(write, range(len(frames))))  # list(): re-raises a worker's error
     return names
 
 
@@ -444,7 +453,7 @@ class ColmapBackend:
             db.unlink()
 
         t0 = time.perf_counter()
-        _write_frames(frames, images)
+        _write_frames(frames, images, cfg.num_threads)
         tick("write", t0)
 
         reader = pycolmap.ImageReaderOptions()

@@ -538,6 +538,11 @@ def infer_steps_zero(tmp, mp):
     return run("infer", tmp / "v.mp4", "--out", tmp / "out", "--steps", "0"), nothing
 
 
+@case("6 wording", 2, r"^error: options: --threads must be >= 1, got 0")
+def infer_threads_zero(tmp, mp):
+    return run("infer", tmp / "v.mp4", "--out", tmp / "out", "--threads", "0"), nothing
+
+
 # --- 7. study analyze ------------------------------------------------------------------------------
 @case("7 study analyze", 0, r"a\.csv:4: malformed: not UTF-8 text")
 def study_bad_byte_keeps_the_other_rows(tmp, mp):

@@ -26,12 +26,13 @@ from egoego_lib.motion.clip import MotionClip
 from egoego_lib.viz import (
     MeshcatRecorder,
     animate_clips,
+    meshcat_html,
     plot_skeleton,
     plot_trajectories,
     skeleton_animation_html,
     skeleton_scene,
 )
-from egoego_lib.viz.meshcat_html import bone_poses, viewer_js
+from egoego_lib.viz.meshcat_html import bone_poses, pack_command, viewer_js
 
 T = 20
 NUM_BONES = NUM_JOINTS - 1
@@ -265,6 +266,34 @@ def test_recorder_keeps_commands_in_order():
     assert [c["path"] for c in rec.commands()] == ["/meshcat/a"] * 3
     with pytest.raises(ValueError, match=r"\.png"):
         rec.export_html("shot.png")
+
+
+def test_commands_pack_to_meshcat_own_bytes(monkeypatch, clip, perturbed):
+    """The C packer writes what meshcat's umsgpack writes, for every command of a full scene (geometry
+    with typed arrays, transforms, properties, the animation) and in both float precisions."""
+    seen = []
+
+    def recording(lowered, single_precision=True):
+        packed = pack_command(lowered, single_precision)
+        seen.append((lowered, single_precision, packed))
+        return packed
+
+    monkeypatch.setattr(meshcat_html, "pack_command", recording)
+    camera = np.tile(np.eye(4), (clip.num_frames, 1, 1))
+    camera[:, :3, 3] = clip.head_position
+    points = np.random.default_rng(0).normal(size=(50, 3))
+    skeleton_scene([clip, perturbed], ["a", "b"], camera_poses=camera, points=points)
+    MeshcatRecorder(single_precision=False).vis["x"].set_transform(np.eye(4) * 0.1)
+    kinds = {lowered["type"] for lowered, _, _ in seen}
+    assert {"set_object", "set_transform", "set_animation"} <= kinds, kinds
+    assert {single for _, single, _ in seen} == {True, False}
+    for lowered, single, packed in seen:
+        options = {"force_float_precision": "single"} if single else {}
+        assert packed == umsgpack.packb(lowered, **options), lowered["type"]
+    mixed = {"f": [0.1, -2.5, 1e30], "i": [0, -1, 2**40, -(2**40)], "s": "x", "n": None, "t": True}
+    assert pack_command(mixed, False) == umsgpack.packb(mixed)
+    with pytest.raises(TypeError, match="set"):
+        pack_command({"x": {1, 2}})
 
 
 @settings(max_examples=25, deadline=None, database=None)  # no .hypothesis folder in the repo
