@@ -5,6 +5,10 @@ back) on 2 cores; one 150-frame sequence (placement + render + encode, all files
 
     python bench/bench_synth.py                     # LP_NUM_THREADS=2 (llvmpipe threads)
     python bench/bench_synth.py --threads 1         # one rasteriser thread (next to training)
+    python bench/bench_synth.py --camera clean      # sequences without the head-mounted camera effects
+
+Also printed: rendering frames/s with the camera effects (motion blur's subframes, auto-exposure, noise;
+``egoego_lib.render.effects``), which the sequences of the default (head-mounted) camera pay.
 
 Exits 1 when a target is missed (``--no-fail`` to only report).
 
@@ -33,6 +37,7 @@ def main() -> int:
     parser.add_argument("--sequences", type=int, default=4, help="150-frame sequences timed end to end")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--camera", choices=("head-mounted", "clean"), default="head-mounted")
     add_no_fail_flag(parser)
     args = parser.parse_args()
     os.environ["LP_NUM_THREADS"] = str(args.threads)
@@ -40,16 +45,18 @@ def main() -> int:
     import numpy as np
 
     from egoego_lib.render.camera import HeadCamera, camera_poses
+    from egoego_lib.render.effects import render_with_effects
     from egoego_lib.render.gl import Renderer
     from egoego_lib.scene.placement import Placer
     from egoego_lib.scene.procedural import make_procedural_scene
     from egoego_lib.synth.config import SynthConfig
     from egoego_lib.synth.dataset import SceneSpec, WorkUnit
+    from egoego_lib.synth.generator import camera_options
     from egoego_lib.synth.sequence import SceneContext, write_sequence
     from egoego_lib.synth.walks import procedural_walk
 
     cores = len(os.sched_getaffinity(0))
-    config = SynthConfig(size=args.size)
+    config = SynthConfig(size=args.size, **camera_options(args.camera))
     cam = HeadCamera(args.size, args.size)
 
     t0 = time.perf_counter()
@@ -84,6 +91,15 @@ def main() -> int:
             for _rgb, _depth in renderer.iter_render(poses):
                 pass
             fps = max(fps, len(poses) / (time.perf_counter() - t0))
+        fps_fx = 0.0
+        fx = camera_options("head-mounted")["effects"]
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            for _rgb, _depth in render_with_effects(
+                renderer, poses, 30.0, fx, np.random.default_rng(0), cam.fy
+            ):
+                pass
+            fps_fx = max(fps_fx, len(poses) / (time.perf_counter() - t0))
 
         spec = SceneSpec("bench", "procedural", args.seed, None, "train")
         ctx = SceneContext(spec, scene, placer)
@@ -113,10 +129,11 @@ def main() -> int:
     print(
         f"scene: {scene.description['shape']}, {scene.mesh.num_triangles} triangles, atlas {scene.mesh.atlas.shape[0]}^2; built in {t_scene:.2f} s"
     )
-    print(f"{'measure':<48}{'value':>12}{'target':>12}  verdict")
+    print(f"{'measure':<64}{'value':>12}{'target':>12}  verdict")
     rows = [
         (f"rendering {args.size}x{args.size} RGB+depth, frames/s", fps, 300.0, fps >= 300.0),
-        ("seconds per sequence (place+render+encode+write)", mean, 3.0, mean <= 3.0),
+        ("  with the head-mounted camera effects, frames/s", fps_fx, None, None),
+        (f"seconds per sequence, {args.camera} camera (place+render+encode+write)", mean, 3.0, mean <= 3.0),
         ("  best sequence, s", best, None, None),
         ("  placement (mean of tries until accepted), s", float(np.mean(place_s)), None, None),
         ("  render + encode + files, s", float(np.mean(write_s)), None, None),
@@ -125,7 +142,7 @@ def main() -> int:
     for name, value, target, ok in rows:
         tgt = "" if target is None else (f">= {target:g}" if "frames/s" in name else f"<= {target:g}")
         verdict = "" if ok is None else ("PASS" if ok else "MISS")
-        print(f"{name:<48}{value:>12.3f}{tgt:>12}  {verdict}")
+        print(f"{name:<64}{value:>12.3f}{tgt:>12}  {verdict}")
     print(
         f"({n_seq} sequences x {args.repeats} repeats; frames/s is the best of {args.repeats} runs over {len(poses)} frames)"
     )

@@ -6,6 +6,8 @@
 #     - penetration
 #     - ego_frames
 #     - ego_depth_flow
+#     - camera_effects
+#     - camera_effects_trace
 #     - third_person
 #   jupytext:
 #     cell_metadata_filter: tags,-all
@@ -45,6 +47,7 @@ from egoego_lib.eval.report import markdown_table
 from egoego_lib.motion import MotionClip
 from egoego_lib.paths import resolve
 from egoego_lib.render import flow_from_depth, image_grid, render_preview
+from egoego_lib.render.effects import CameraEffects
 from egoego_lib.scene import Placer, capsule_body
 from egoego_lib.scene.body import OFFICIAL_PENETRATION_THRESHOLD, SMPL_NUM_VERTICES, SMPL_SURFACE_AREA
 from egoego_lib.synth import (
@@ -56,7 +59,8 @@ from egoego_lib.synth import (
     load_sequence,
     make_plan,
 )
-from egoego_lib.synth.sequence import unit_rng
+from egoego_lib.synth.generator import camera_options
+from egoego_lib.synth.sequence import rerender, unit_rng
 from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
@@ -73,6 +77,7 @@ copies = 1  # scenes per motion window
 shard = "0/1"
 skip_short = True  # DeepMimic loops shorter than 80 frames become rejects, not errors
 grid_frames = 12
+camera = "head-mounted"  # or "clean": the renderer's frames without blur, exposure changes or noise
 
 # %%
 out = resolve(out_dir)
@@ -85,6 +90,7 @@ config = SynthConfig(
     size=size,
     copies=copies,
     skip_short=skip_short,
+    **camera_options(camera),
 )
 plan = make_plan(resolve(motions_dir), config)
 print(
@@ -223,6 +229,59 @@ ax[2].set_title("ground-truth flow to the next frame (px)")
 for a in ax:
     a.axis("off")
 figs.show(fig, "ego_depth_flow")
+
+# %% [markdown]
+# ### What a head-mounted camera adds
+#
+# A render is a photograph taken in no time by a perfect sensor; a head-mounted camera at 30 fps is not
+# (`egoego_lib.render.effects`). Its shutter stays open while the head turns, so each frame of `video.mp4`
+# is the mean of renders over the exposure (motion blur); its auto-exposure follows the brightness with a
+# lag, so a turn towards a brighter or darker wall over- or under-exposes a few frames; its small sensor
+# adds photon and read noise that the gain amplifies; and the recording is compressed (x264, crf 23).
+# These are what make monocular SLAM lose track on real egocentric video, the premise of the paper's
+# stage 1 (notebook 20 measures it). Below, the same frames rendered clean (left) and as the dataset
+# has them (right), with a magnified corner, and the exposure gain and blur over the sequence.
+# `egoego synth --camera clean` (or this notebook's `camera` parameter) makes the clean dataset instead.
+
+# %%
+clean_frames, _ = rerender(seq, plan.scenes, config, CameraEffects.clean())
+_, effects_record = rerender(seq, plan.scenes, config, config.effects)  # what the effects did, frame by frame
+blur_px = np.asarray(effects_record.blur_px or np.zeros(len(frames)))
+gains = np.asarray(effects_record.gains or np.ones(len(frames)))
+shown = {
+    "largest blur": int(np.argmax(blur_px)),
+    "largest exposure change": int(np.argmax(np.abs(np.diff(gains, prepend=gains[0])))),
+    "a frame in the middle": len(frames) // 2,
+}
+crop = slice(size // 2 - size // 8, size // 2 + size // 8)
+fig, ax = plt.subplots(len(shown), 4, figsize=(13, 3.3 * len(shown)), squeeze=False)
+for row, (why, k) in enumerate(shown.items()):
+    for col, (name, img) in enumerate((("clean render", clean_frames[k]), ("video.mp4", frames[k]))):
+        ax[row, col].imshow(img)
+        ax[row, col].set_title(f"{name}, frame {k}", fontsize=9)
+        ax[row, 2 + col].imshow(img[crop, crop], interpolation="nearest")
+        ax[row, 2 + col].set_title(f"{name}, centre x4", fontsize=9)
+    ax[row, 0].text(-0.04, 0.5, why, transform=ax[row, 0].transAxes, rotation=90, ha="right", va="center")
+for a in ax.ravel():
+    a.set_xticks([])
+    a.set_yticks([])
+fig.suptitle(
+    f"{seq.motion.name}: camera effects {', '.join(config.effects.names()) or 'off'}, crf {config.crf}"
+)
+figs.show(fig, "camera_effects")
+fig, ax = plt.subplots(1, 2, figsize=(12, 3.2), layout="constrained")
+ax[0].plot(gains)
+ax[0].set_xlabel("frame")
+ax[0].set_ylabel("auto-exposure gain")
+ax[1].plot(blur_px)
+ax[1].set_xlabel("frame")
+ax[1].set_ylabel("image motion over the exposure (px)")
+figs.show(fig, "camera_effects_trace")
+effects_diff = float(np.abs(clean_frames.astype(np.float64) - frames).mean())
+print(
+    f"mean |clean - video| {effects_diff:.1f} grey levels; gain {gains.min():.2f}-{gains.max():.2f}; "
+    f"blur up to {blur_px.max():.1f} px (mean {blur_px.mean():.1f})"
+)
 
 # %% [markdown]
 # ## 5. The third-person view (as the paper's Fig. 4)
@@ -367,6 +426,10 @@ if placed_rejects:
 assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
 assert abs(pl["penetration_threshold"] - body.penetration_threshold()) < 1e-9, "the threshold as printed"
 assert frames.shape == (seq.motion.num_frames, size, size, 3)
+assert clean_frames.shape == frames.shape
+# Even the clean camera's frames pass through x264, so they differ a little from the render; the
+# head-mounted camera's by far more (noise alone is several grey levels).
+assert (effects_diff > 3.0) == config.effects.any, effects_diff
 # A pixel that sees no surface (depth 0) is a crack where two faces of a closed room meet (T-junction):
 # the rehearsal's dataset has one in 7 million pixels. More than a few in a million would be a hole.
 assert (depth <= 0).mean() < 1e-5, f"{int((depth <= 0).sum())} pixels see no surface"
@@ -382,4 +445,7 @@ record_figures(
     rejects_by_reason=stats["rejects_by_reason"],
     scenes=len(plan.scenes),
     seconds=report.get("seconds"),
+    camera_effects=config.effects.names(),
+    blur_px_max=round(float(blur_px.max()), 2),
+    gain_range=[round(float(gains.min()), 3), round(float(gains.max()), 3)],
 )

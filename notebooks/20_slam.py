@@ -34,6 +34,8 @@
 # (OpenCV DIS) that HeadNet will read.
 
 # %%
+import json
+
 import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
@@ -58,6 +60,7 @@ from egoego_lib.slam import (
     run_slam,
 )
 from egoego_lib.synth import SynthConfig, ensure_dataset, load_manifest, load_sequence, slam_cache_dir
+from egoego_lib.synth.config import camera_description
 from egoego_lib.workbook import Figures, record_figures
 
 # %% tags=["parameters"]
@@ -94,6 +97,8 @@ if not (data / "manifest.jsonl").is_file():
         f"{data}: no ARES dataset here; run notebook 10 (or `egoego synth`) first, or leave dataset_dir empty"
     )
 manifest = load_manifest(data)
+camera_words = camera_description(json.loads((data / "dataset.json").read_text())["config"])
+print(f"frames: {camera_words}")
 slam_config = ColmapConfig(mapper=mapper, max_features=max_features, overlap=overlap, num_threads=threads)
 backend = ColmapBackend(slam_config)
 # the one declared sequence set of Tables 1, 2, 4 and 5 (notebooks 40, 55, 60): the split's longest
@@ -280,11 +285,17 @@ if chosen.dropped:
     exception += "; dropped from every table: " + "; ".join(
         f"{k} ({why})" for k, why in chosen.dropped.items()
     )
+mean_rot_deg = float(np.mean(list(per_seq_mean.values())))
+verdict = (
+    f"**On {camera_words}, pycolmap's rotations are accurate, so the paper's premise (SLAM rotations are "
+    f"poor) does not hold here.**"
+    if mean_rot_deg <= FAILS_DEG
+    else f"**On {camera_words}, pycolmap's rotations fail, as the paper's premise says.**"
+)
 display(
     Markdown(
-        f"**On clean renders pycolmap's rotations are accurate, so the paper's premise (SLAM rotations are "
-        f"poor) does not hold here.** Placed on the first true head pose, pycolmap's head rotations are off "
-        f"by {np.mean(list(per_seq_mean.values())):.2f}° on average over the {len(per_seq_mean)} sequences "
+        f"{verdict} Placed on the first true head pose, pycolmap's head rotations are off "
+        f"by {mean_rot_deg:.2f}° on average over the {len(per_seq_mean)} sequences "
         f"(per sequence: {', '.join(f'{k} {v:.2f}°' for k, v in per_seq_mean.items())}); the worst single "
         f"frame is {rot_err_deg[worst_seq].max():.2f}° ({worst_seq}). Our mean O_head {slam_o_head:.3f} is "
         f"an equivalent {orientation_error_angle_deg(slam_o_head):.2f}°; the paper's DROID-SLAM baseline has O_head {paper_o} "
@@ -293,9 +304,56 @@ display(
         f"rms; the larger 'rot °' values there (up to {max(e.rot_rmse_deg for e in evaluated):.1f}°) come from "
         f"aligning on positions only, which leaves the rotation about a nearly straight path loosely fixed. "
         f"{exception}. Notebooks 30 and 40 point back "
-        f"here: with SLAM rotations this good, GravityNet and HeadNet's rotations have little to correct."
+        + (
+            "here: with SLAM rotations this good, GravityNet and HeadNet's rotations have little to correct."
+            if mean_rot_deg <= FAILS_DEG
+            else "here: this is where GravityNet and HeadNet's rotations have something to correct."
+        )
     )
 )
+
+# %% [markdown]
+# Where SLAM is weakest, frame by frame: the head rotation error of every sequence over time (frames SLAM
+# did not register are marked on the time axis; their pose is interpolated or missing), and the frame
+# with the largest error of the worst sequence beside its neighbours, as the camera recorded them.
+# Notebook 10 shows what the camera adds to a clean render; `camera` = "clean" there (and `egoego synth
+# --camera clean`) makes the dataset without it, to compare.
+
+# %%
+fig = plt.figure(figsize=(13, 6.5), layout="constrained")
+grid = fig.add_gridspec(2, 5)
+ax = fig.add_subplot(grid[0, :])
+for m in rows:
+    r = runs[m["id"]]
+    if m["id"] not in rot_err_deg:
+        continue
+    frames_eval, _ = first_frame_aligned_head(
+        r.result.trajectory(), r.input.T_world_cam, r.input.T_head_cam, 1.0
+    )
+    (line,) = ax.plot(frames_eval, rot_err_deg[m["id"]], label=m["id"])
+    missing = np.flatnonzero(~r.result.registered)
+    ax.plot(missing, np.zeros(len(missing)), "x", color=line.get_color(), markersize=7)
+ax.axhline(FAILS_DEG, color="0.5", ls="--", lw=1, label=f"{FAILS_DEG:g}° (counted as failing)")
+ax.set_xlabel("frame")
+ax.set_ylabel("head rotation error (°)")
+ax.set_title(f"SLAM head rotation error per frame (x: unregistered), {camera_words}")
+ax.legend(fontsize=8)
+worst_frame = int(np.argmax(rot_err_deg[worst_seq]))
+worst_video = load_sequence(data / next(m for m in rows if m["id"] == worst_seq)["path"]).frames()
+worst_frames_eval, _ = first_frame_aligned_head(
+    runs[worst_seq].result.trajectory(),
+    runs[worst_seq].input.T_world_cam,
+    runs[worst_seq].input.T_head_cam,
+    1.0,
+)
+worst_t = int(worst_frames_eval[worst_frame])
+for i, t in enumerate(range(worst_t - 2, worst_t + 3)):
+    a = fig.add_subplot(grid[1, i])
+    t = int(np.clip(t, 0, len(worst_video) - 1))
+    a.imshow(worst_video[t])
+    a.set_title(f"frame {t}" + (" (largest error)" if t == worst_t else ""), fontsize=9)
+    a.axis("off")
+figs.show(fig, "slam_failures")
 
 # %% [markdown]
 # ## 5. Simulated SLAM (what GravityNet trains on)
@@ -433,8 +491,9 @@ print(markdown_table(("", "paper / release", f"ours ({profile})"), paper))
 #   to about a centimetre after Sim(3) where the view is textured; where the head faces a wall from close
 #   up, frames are not registered and the track splits into segments with separate gauges, which the
 #   result reports (registered mask, segments, warnings) rather than hiding.
-# * Its head rotations are accurate on these clean renders (section 4): the paper's reason for replacing
-#   them with HeadNet's does not hold here.
+# * Its head rotations are accurate on these renders (section 4), even with the head-mounted camera's
+#   motion blur, exposure changes, noise and compression that notebook 10 adds (its failure cases are in the
+#   per-frame figure of section 4): the paper's reason for replacing them with HeadNet's does not hold here.
 # * The raw SLAM head track, placed on the first ground-truth head pose as in the paper, is far off in
 #   T_head because its scale is arbitrary: this is what HeadNet's scale and GravityNet's gravity fix
 #   (notebooks 30 and 40; Tables 2 and 4 are notebook 40's).

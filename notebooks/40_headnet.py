@@ -343,7 +343,7 @@ figs.show(fig, "t_head_over_time")
 # ## 7. Reproduced vs paper
 #
 # Where the numbers differ from the paper, the reasons are structural rather than noise. (1) pycolmap's
-# rotations are accurate on these clean renders (notebook 20, section 4), so HeadNet's integrated
+# rotations are accurate on these renders (notebook 20, section 4), so HeadNet's integrated
 # rotation has little to improve and can drift by more than SLAM's error (compare the full model's
 # O_head with SLAM's below). (2) In the official protocol the "SLAM" and "+S" rows are placed on the
 # ground-truth first head pose, which with accurate SLAM rotations already gives them the true gravity, so

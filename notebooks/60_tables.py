@@ -176,7 +176,8 @@ print(
 #   else differs).
 # * **Body model.** One canonical SMPL-22 body with the public neutral mean shape, onto which CMU BVH and
 #   DeepMimic clips are retargeted (foot contacts are imperfect: FS of the ground truth itself is not zero).
-# * **SLAM.** pycolmap on clean renders, not the paper's DROID-SLAM on Replica: how accurate its rotations
+# * **SLAM.** pycolmap on our renders (with a head-mounted camera's blur, exposure, noise and compression:
+#   notebook 10), not the paper's DROID-SLAM on Replica: how accurate its rotations
 #   are here and what that means for Tables 2 and 4 is notebook 20, section 4 (the facts below give both
 #   O_heads).
 # * **Protocol.** `gt_free` numbers include the unknown initial heading, the same for every method: a

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 from egoego_lib.render.camera import HeadCamera
+from egoego_lib.render.effects import CameraEffects
 from egoego_lib.scene.placement import PlacementConfig
 from egoego_lib.scene.procedural import ProceduralSceneConfig
 
@@ -43,8 +44,12 @@ class SynthConfig:
     """Square image side, pixels (ARES: 224)."""
     fov_deg: float = 90.0
     """Field of view, degrees (habitat-sim's default, which ARES uses)."""
-    crf: int = 18
-    """libx264 constant rate factor of video.mp4 (lower = better)."""
+    crf: int = 23
+    """libx264 constant rate factor of video.mp4 (lower = better; 23, x264's default, is a compressed
+    recording as a head-mounted camera writes it; 18 is visually lossless)."""
+    effects: CameraEffects = field(default_factory=CameraEffects)
+    """Motion blur, auto-exposure and sensor noise (:mod:`egoego_lib.render.effects`; a head-mounted camera
+    by default, ``CameraEffects.clean()`` for the renderer's frames as they are)."""
     depth: bool = True
     """Write depth.npz (uint16 millimetres)."""
     flow: bool = False
@@ -79,3 +84,23 @@ class SynthConfig:
     def digest(self) -> str:
         """Short hash of the config (what dataset.json is checked against on resume)."""
         return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()[:12]
+
+
+def camera_description(config_json: dict[str, Any]) -> str:
+    """How a dataset's frames were made, in words, from ``dataset.json``'s ``config`` (older datasets have no
+    ``effects`` entry: their frames are clean renders)."""
+    fx = config_json.get("effects")
+    crf = config_json.get("crf", 18)
+    if not fx:
+        return f"clean renders (no camera effects recorded; x264 crf {crf})"
+    effects = CameraEffects(**fx)
+    if not effects.any:
+        return f"clean renders (x264 crf {crf})"
+    parts = []
+    if effects.blur:
+        parts.append(f"{effects.exposure_ms:g} ms motion blur")
+    if effects.auto_exposure:
+        parts.append(f"auto-exposure ({effects.ae_time_s:g} s loop)")
+    if effects.noise:
+        parts.append(f"sensor noise (read {effects.read_noise:g})")
+    return f"head-mounted camera renders ({', '.join(parts)}; x264 crf {crf})"

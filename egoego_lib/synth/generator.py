@@ -14,13 +14,14 @@ import platform
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from egoego_lib.atomic import dumps_strict
 from egoego_lib.motion.clip import ClipError, MotionClip
 from egoego_lib.progress import tqdm
+from egoego_lib.render.effects import CameraEffects
 from egoego_lib.render.gl import Renderer
 from egoego_lib.scene.placement import Placer
 from egoego_lib.synth.config import SynthConfig, UpAxis
@@ -240,6 +241,24 @@ def synthesize(
     return report
 
 
+def camera_options(
+    camera: Literal["head-mounted", "clean"],
+    exposure_ms: float | None = None,
+    noise: float | None = None,
+    crf: int | None = None,
+) -> dict[str, Any]:
+    """``SynthConfig`` fields for ``egoego synth --camera``: its preset with the given overrides."""
+    if camera not in ("head-mounted", "clean"):
+        raise ValueError(f"camera must be head-mounted or clean, got {camera!r}")
+    effects = CameraEffects() if camera == "head-mounted" else CameraEffects.clean()
+    if exposure_ms is not None:
+        effects = replace(effects, exposure_ms=exposure_ms)
+    if noise is not None:
+        effects = replace(effects, read_noise=noise, shot_noise=effects.shot_noise if noise > 0 else 0.0)
+    default_crf = SynthConfig().crf if camera == "head-mounted" else 18
+    return {"effects": effects, "crf": default_crf if crf is None else crf}
+
+
 def synth_command(
     motions: Path,
     out: Path,
@@ -258,6 +277,10 @@ def synth_command(
     depth: bool = True,
     flow: bool = False,
     skip_short: bool = False,
+    camera: Literal["head-mounted", "clean"] = "head-mounted",
+    exposure_ms: float | None = None,
+    noise: float | None = None,
+    crf: int | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Make an ARES-style synthetic dataset: motions placed in scenes, rendered from the head.
@@ -283,6 +306,12 @@ def synth_command(
         depth: write per-sequence depth.npz.
         flow: write per-sequence ground-truth optical flow (large).
         skip_short: record too-short motions as rejects instead of failing.
+        camera: "head-mounted" (motion blur, auto-exposure, sensor noise, x264 crf 23; egoego_lib.render.effects)
+            or "clean" (the renderer's frames, crf 18: what ARES-tiny was before these effects).
+        exposure_ms: shutter time for motion blur (default 16 for head-mounted; 0 = sharp).
+        noise: sensor read noise, linear share of full scale (default 0.01 for head-mounted; 0 = none,
+            photon noise off too).
+        crf: x264 constant rate factor (default 23 head-mounted, 18 clean).
         progress: show a progress bar.
     """
     base = SynthConfig()
@@ -304,6 +333,7 @@ def synth_command(
             flow=flow,
             skip_short=skip_short,
             placement=replace(base.placement, window=window),
+            **camera_options(camera, exposure_ms, noise, crf),
         )
     except ValueError as e:
         raise SynthInputError(f"options: {e}; fix the option (see egoego synth --help)") from None

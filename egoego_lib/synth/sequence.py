@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ import numpy as np
 from egoego_lib.geometry.rotations import matrix_to_quat
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.render.camera import T_HEAD_CAM, HeadCamera, camera_poses
+from egoego_lib.render.effects import CameraEffects, EffectsRecord, render_with_effects
 from egoego_lib.render.flow import flow_sequence
 from egoego_lib.render.gl import Renderer
 from egoego_lib.render.io import VideoWriter, load_depth, read_video, save_depth
@@ -65,6 +67,11 @@ def unit_rng(config: SynthConfig, unit: WorkUnit) -> np.random.Generator:
     return np.random.default_rng([config.seed, unit.seed_words])
 
 
+def effects_rng(config: SynthConfig, unit: WorkUnit) -> np.random.Generator:
+    """The sensor noise's stream of a unit: its own, so that switching effects never moves a placement."""
+    return np.random.default_rng([config.seed, unit.seed_words, 0xE77EC7])
+
+
 def trajectory_arrays(T_world_cam: np.ndarray, fps: float) -> dict[str, Any]:
     """DESIGN.md's trajectory format (camera poses in the world) plus the 4x4 matrices."""
     return {
@@ -102,10 +109,14 @@ def write_sequence(
     camera = config.camera
     T_world_cam = camera_poses(placed.joints, placed.rotations)
     depths = []
+    effects = EffectsRecord([], [])
     with VideoWriter(
         folder / "video.mp4", camera.width, camera.height, fps=placed.fps, crf=config.crf
     ) as video:
-        for rgb, depth in renderer.iter_render(T_world_cam):
+        frames = render_with_effects(
+            renderer, T_world_cam, placed.fps, config.effects, effects_rng(config, unit), camera.fy, effects
+        )
+        for rgb, depth in frames:
             video.write(rgb)
             depths.append(depth)
     depth = np.concatenate(depths)
@@ -174,7 +185,10 @@ def write_sequence(
         "path": f"sequences/{unit.unit_id}",
         "files": paths,
     }
-    write_json_atomic(folder / "meta.json", {"id": unit.unit_id, "manifest": row, **extra_meta})
+    effects_meta = {"camera_effects": config.effects.names(), **effects.summary()}
+    write_json_atomic(
+        folder / "meta.json", {"id": unit.unit_id, "manifest": row, "effects": effects_meta, **extra_meta}
+    )
     return row
 
 
@@ -222,3 +236,37 @@ def load_sequence(folder: str | Path) -> SequenceData:
         T_world_cam=T_world_cam,
         scene=json.loads((folder / "scene.json").read_text()),
     )
+
+
+def rerender(
+    seq: SequenceData,
+    specs: Sequence[SceneSpec],
+    config: SynthConfig,
+    effects: CameraEffects,
+    seed: int = 0,
+) -> tuple[np.ndarray, EffectsRecord]:
+    """A written sequence rendered again from its camera track with other camera ``effects`` (e.g.
+    ``CameraEffects.clean()`` beside the head-mounted video it has): ``(T, H, W, 3)`` uint8 frames (not
+    compressed) and what the effects did. ``specs``: the plan's scenes (``make_plan(...).scenes``)."""
+    by_id = {s.scene_id: s for s in specs}
+    scene_id = seq.scene["scene_id"]
+    if scene_id not in by_id:
+        raise ValueError(f"{seq.folder}: scene {scene_id!r} is not in the plan's scenes {sorted(by_id)}")
+    scene = build_scene(by_id[scene_id], config)
+    renderer = Renderer(seq.camera)
+    try:
+        renderer.set_scene(scene.mesh)
+        record = EffectsRecord([], [])
+        batches = render_with_effects(
+            renderer,
+            seq.T_world_cam,
+            seq.motion.fps,
+            effects,
+            np.random.default_rng(seed),
+            seq.camera.fy,
+            record,
+        )
+        frames = np.concatenate([rgb for rgb, _ in batches])
+    finally:
+        renderer.release()
+    return frames, record

@@ -12,6 +12,7 @@ import pytest
 
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.render.camera import camera_poses
+from egoego_lib.render.effects import CameraEffects
 from egoego_lib.scene.procedural import ProceduralSceneConfig
 from egoego_lib.synth import (
     SynthConfig,
@@ -22,6 +23,7 @@ from egoego_lib.synth import (
     synth_command,
     synthesize,
 )
+from egoego_lib.synth.generator import camera_options
 
 CONFIG = SynthConfig(
     seed=3, scenes=3, size=64, procedural=ProceduralSceneConfig(atlas_size=1024, texels_per_metre=50.0)
@@ -99,6 +101,51 @@ def test_same_seed_same_dataset(dataset, motions, tmp_path):
     assert other.stats["frames"] != json.loads((dataset / "stats.json").read_text())["frames"] or [
         m["id"] for m in load_manifest(tmp_path / "other")
     ] != [m["id"] for m in load_manifest(dataset)]
+
+
+def test_clean_camera_changes_only_the_pixels(dataset, motions, tmp_path):
+    """--camera clean: the same placements, bodies, depth and camera track; sharp noiseless frames; the
+    effects recorded in dataset.json and in each sequence's meta.json."""
+    options = camera_options("clean")
+    assert options["effects"] == CameraEffects.clean() and options["crf"] == 18
+    assert CONFIG.effects == CameraEffects() and CONFIG.crf == 23, "head-mounted by default"
+    synthesize(motions, tmp_path, replace(CONFIG, **options), progress=False)
+    info = {
+        n: json.loads((root / "dataset.json").read_text())
+        for n, root in (("fx", dataset), ("clean", tmp_path))
+    }
+    assert info["fx"]["config"]["effects"]["exposure_ms"] == 16.0
+    assert info["clean"]["config"]["effects"]["exposure_ms"] == 0.0
+    assert [m["id"] for m in load_manifest(tmp_path)] == [m["id"] for m in load_manifest(dataset)]
+    for row in load_manifest(dataset):
+        a, b = load_sequence(dataset / row["path"]), load_sequence(tmp_path / row["path"])
+        np.testing.assert_array_equal(a.motion.joints, b.motion.joints)
+        # the sharp frame's depth sits in another tile of the framebuffer than without subframes: a pixel
+        # here and there rounds to the next millimetre (depth.npz's unit)
+        da, db = a.depth(), b.depth()
+        np.testing.assert_allclose(da, db, rtol=0, atol=1.5e-3)  # one step of 1 mm (float32)
+        assert (da == db).mean() > 0.99
+        np.testing.assert_array_equal(a.T_world_cam, b.T_world_cam)
+        assert a.scene["placement"] == b.scene["placement"]
+        noisy, sharp = a.frames().astype(np.float64), b.frames().astype(np.float64)
+        assert np.abs(noisy - sharp).mean() > 3.0
+        # noise: neighbouring pixels of the head-mounted video differ more than those of the clean one
+        assert np.abs(np.diff(noisy, axis=2)).mean() > np.abs(np.diff(sharp, axis=2)).mean()
+        meta = {
+            n: json.loads((s.folder / "meta.json").read_text())["effects"]
+            for n, s in (("fx", a), ("clean", b))
+        }
+        assert meta["fx"]["camera_effects"] == ["blur", "auto-exposure", "noise"]
+        assert meta["fx"]["blur_px_max"] > 0 and meta["fx"]["gain_min"] <= meta["fx"]["gain_max"]
+        assert meta["clean"] == {
+            "camera_effects": [],
+            "gain_min": 1.0,
+            "gain_max": 1.0,
+            "blur_px_mean": 0.0,
+            "blur_px_max": 0.0,
+        }
+    with pytest.raises(SynthInputError, match="exposure_ms"):
+        synth_command(motions, tmp_path / "bad", exposure_ms=-1.0, progress=False)
 
 
 def test_resume_skips_finished_work_and_clears_half_written_folders(dataset, motions, tmp_path):
