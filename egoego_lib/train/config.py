@@ -85,6 +85,15 @@ class GravityDataConfig:
     """Half of the crops come from the left-right mirrored clip (not in the release: up is unchanged)."""
     reverse: bool = True
     """Half of the crops are played backwards (not in the release: kinematics keep the same up)."""
+    slam_datasets: tuple[AresSpec, ...] = ()
+    """ARES datasets whose sequences go through real SLAM (pycolmap's defaults, the shared SLAM cache):
+    their tracks, turned to the world's up by the Sim(3) fit to the ground truth and put in metres, make
+    ``slam_share`` of the pool (the tracks GravityNet meets at test time; not in the release). Sequences
+    from ``exclude_windows`` are left out."""
+    slam_share: float = 0.5
+    """Share of the pool cropped from the real SLAM tracks (when ``slam_datasets`` is given)."""
+    slam_sequences: int = 0
+    """The longest this many sequences of ``slam_datasets`` (0 = all): SLAM on first use costs ~7 s each."""
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,11 @@ at the eyes (``T_world_cam = T_world_head @ T_head_cam``), half of them from the
 backwards (both keep the up direction; not in the release), run through simulated SLAM for SLAM-like drift
 and jitter (:func:`egoego_lib.slam.simulate_poses`, gauge off), stored as head rotations
 ``R_cam @ R_HEAD_CAM^T`` and camera positions (GravityNet's input convention, see
-:mod:`egoego_lib.models.gravitynet`).
+:mod:`egoego_lib.models.gravitynet`). With ``slam_datasets`` (not in the release), ``slam_share`` of the pool
+is cropped instead from real pycolmap SLAM of ARES sequences (:func:`slam_tracks`): the tracks GravityNet
+meets at test time, with SLAM's own errors. Measured on ARES-tiny (16 train sequences, half the pool): the
+median error on the 4 test sequences' real SLAM went from 15.0 to 14.6 degrees (level-first-frame prior
+15.2), so the tiny profile keeps the simulated pool only.
 
 Each **batch** draws pool entries by the loop's seeded order and augments them as the release: a uniform
 random rotation ``A`` of rotations and frame-0-relative positions, and a random scale of the positions
@@ -61,12 +65,62 @@ def allowed_runs(clip: MotionClip, windows, min_len: int) -> list[tuple[int, int
     return runs
 
 
+def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Head rotations (n, 3, 3) and camera positions (n, 3) of the ``slam_datasets`` sequences through real
+    pycolmap SLAM (the shared cache; run where missing), each in the world's orientation and in metres by the
+    Sim(3) fit of its main segment to the ground truth: SLAM's own rotation and position errors stay, its
+    gauge goes (the batch augmentation draws a new one). Sequences whose SLAM fails are skipped."""
+    if not config.slam_datasets:
+        return []
+    import warnings
+
+    from egoego_lib.progress import tqdm
+    from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
+    from egoego_lib.slam.command import run_slam
+    from egoego_lib.synth.cache import slam_cache_dir
+    from egoego_lib.train.config import HeadDataConfig
+    from egoego_lib.train.head_data import training_rows
+
+    rows = training_rows(
+        HeadDataConfig(datasets=config.slam_datasets, exclude_windows=config.exclude_windows)
+    )
+    rows.sort(key=lambda fr: (-int(fr[1]["frames"]), fr[1]["id"]))
+    rows = rows[: config.slam_sequences or None]
+    R_cam_head = np.asarray(R_HEAD_CAM, dtype=np.float64).T
+    out = []
+    for folder, row in tqdm(
+        rows, desc="real SLAM tracks", unit="sequence", disable=not progress, leave=False
+    ):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run = run_slam(
+                folder / row["path"],
+                ColmapBackend(ColmapConfig()),
+                cache_dir=slam_cache_dir(folder, row["id"]),
+            )
+        if run.evaluation is None:
+            continue
+        res = run.result
+        T = res.T_slam_cam[res.segment == res.main_segment.index]
+        if len(T) < config.min_poses:
+            continue
+        fit = run.evaluation.alignment
+        out.append((fit.apply_rotation(T[:, :3, :3]) @ R_cam_head, fit.apply(T[:, :3, 3])))
+    return out
+
+
 def make_pool(
-    config: GravityDataConfig, window: int, seed: int, clips: list[MotionClip] | None = None
+    config: GravityDataConfig,
+    window: int,
+    seed: int,
+    clips: list[MotionClip] | None = None,
+    tracks: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> dict[str, np.ndarray]:
     """``R`` (P, L, 3, 3) head rotations, ``p`` (P, L, 3) camera positions, ``valid`` (P, L), L = window + 1,
-    from seeded random crops through simulated SLAM (world frame, no gauge)."""
+    from seeded random crops through simulated SLAM (world frame, no gauge), and ``slam_share`` of them from
+    the real SLAM ``tracks`` (:func:`slam_tracks`) when there are any. ``source`` (P,): 0 simulated, 1 real."""
     clips = gravity_clips(config) if clips is None else clips
+    tracks = slam_tracks(config) if tracks is None else tracks
     mirrors = [mirrored(c) for c in clips] if config.mirror else clips
     L = window + 1
     lo = min(config.min_poses, L)
@@ -82,7 +136,21 @@ def make_pool(
     p = np.zeros((config.pool, L, 3), np.float32)
     valid = np.zeros((config.pool, L), bool)
     R_cam_head = np.asarray(R_HEAD_CAM, dtype=np.float64).T
-    for k in range(config.pool):
+    source = np.zeros(config.pool, np.int8)
+    n_real = round(config.pool * config.slam_share) if tracks else 0
+    real_weights = np.array([max(len(pt) - lo + 1, 1) for _, pt in tracks], dtype=np.float64)
+    for k in range(config.pool - n_real, config.pool):  # real SLAM crops (after the simulated ones)
+        Rt, pt = tracks[rng.choice(len(tracks), p=real_weights / real_weights.sum())]
+        n = int(rng.integers(min(lo, len(pt)), min(L, len(pt)) + 1))
+        s = int(rng.integers(0, len(pt) - n + 1))
+        Rk, pk = Rt[s : s + n], pt[s : s + n]
+        if config.reverse and rng.random() < 0.5:
+            Rk, pk = Rk[::-1], pk[::-1]
+        R[k, :n] = orthonormalize(Rk)
+        p[k, :n] = pk - pk[0]
+        valid[k, :n] = True
+        source[k] = 1
+    for k in range(config.pool - n_real):
         c, a, b = runs[rng.choice(len(runs), p=weights / weights.sum())]
         n = int(rng.integers(lo, min(L, b - a) + 1))
         s = int(rng.integers(a, b - n + 1))
@@ -95,7 +163,7 @@ def make_pool(
         R[k, :n] = T_slam[:, :3, :3] @ R_cam_head
         p[k, :n] = T_slam[:, :3, 3] - T_slam[0, :3, 3]
         valid[k, :n] = True
-    return {"R": R, "p": p, "valid": valid}
+    return {"R": R, "p": p, "valid": valid, "source": source}
 
 
 def augment(
@@ -142,10 +210,13 @@ class GravityTask:
         self.config, self.batch_size, self.seed = config, batch_size, seed
         clips = gravity_clips(config)
         self.clip_names = [c.name for c in clips]
-        pool = make_pool(config, window, seed, clips)
+        tracks = slam_tracks(config, progress=True)
+        pool = make_pool(config, window, seed, clips, tracks)
         self.R = torch.from_numpy(pool["R"])
         self.p = torch.from_numpy(pool["p"])
         self.valid = torch.from_numpy(pool["valid"])
+        self.real_tracks = len(tracks)
+        self.real_share = float(pool["source"].mean())
 
     def __len__(self) -> int:
         return len(self.R)
@@ -172,4 +243,6 @@ class GravityTask:
             "tracks": len(self),
             "frames": int(frames.sum()),
             "excluded_windows": [list(w) for w in self.config.exclude_windows],
+            "real_slam_tracks": self.real_tracks,
+            "real_slam_share": round(self.real_share, 4),
         }

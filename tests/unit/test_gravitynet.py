@@ -111,6 +111,37 @@ def test_pool_is_seeded_world_up_and_respects_exclusions(tmp_path):
         make_pool(replace(cfg, exclude_windows=tuple((p.stem, 0, 10_000) for p in data.glob("*.npz"))), 40, 1)
 
 
+def test_real_slam_tracks_make_their_share_of_the_pool(tmp_path):
+    """Crops of the given real-SLAM tracks fill the end of the pool (``slam_share``), frame-0 relative, in
+    the tracks' own (world) orientation; without tracks the pool is all simulated."""
+    data = small_data(tmp_path / "d")
+    cfg = GravityDataConfig(sources=(str(data),), pool=40, min_poses=20, slam_share=0.25)
+    rng = np.random.default_rng(0)
+    tracks = []
+    for n in (50, 30):
+        R = np.tile(np.diag([1.0, -1.0, -1.0]), (n, 1, 1))  # a marker no simulated track has
+        tracks.append((R, np.cumsum(rng.normal(size=(n, 3)), axis=0)))
+    pool = make_pool(cfg, 40, seed=1, tracks=tracks)
+    assert pool["source"].tolist() == [0] * 30 + [1] * 10
+    real = pool["valid"][30:]
+    assert np.allclose(pool["R"][30:][real], np.diag([1.0, -1.0, -1.0]))
+    assert not np.allclose(pool["R"][:30][pool["valid"][:30]][:, 2, 2], -1.0)
+    assert (pool["p"][30:, 0] == 0).all() and real.sum(1).min() >= 20 and real.sum(1).max() <= 41
+    # each crop is a piece of one of the tracks (up to the frame-0 shift, or played backwards)
+    for k in range(30, 40):
+        crop = pool["p"][k][pool["valid"][k]]
+        steps = np.linalg.norm(np.diff(crop, axis=0), axis=1)
+        whole = [np.linalg.norm(np.diff(t, axis=0), axis=1) for _, t in tracks]
+        found = any(
+            np.allclose(steps, w[i : i + len(steps)], atol=1e-4)
+            or np.allclose(steps[::-1], w[i : i + len(steps)], atol=1e-4)
+            for w in whole
+            for i in range(len(w) - len(steps) + 1)
+        )
+        assert found, k
+    assert make_pool(cfg, 40, seed=1, tracks=[])["source"].sum() == 0
+
+
 def test_augmentation_rotates_the_target_with_the_track():
     pool_R = (
         torch.from_numpy(random_rotations(8, np.random.default_rng(0))).float()[:, None].expand(8, 5, 3, 3)
