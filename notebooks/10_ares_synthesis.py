@@ -102,9 +102,12 @@ print(markdown_table(("scene", "kind", "split"), [(s.scene_id, s.kind, s.split) 
 # ## 1. A scene
 #
 # A procedural room is a union of rectangles (rectangle, L or U shape) with furniture made of boxes.
-# Every surface has its own random texture cell (value noise, shapes, lines), so nothing repeats and
-# trackers have something to lock on to. The walkable floor (green) keeps 0.3 m from walls and
-# 0.25 m from furniture; the signed distance is analytic.
+# Every surface has its own random texture cell, so nothing repeats: floors, furniture and a fifth of the
+# walls and ceilings get value noise, shapes and lines; the other walls and ceilings are painted plain,
+# one colour with a few posters, as most real rooms are (`ProceduralSceneConfig.plain_walls`, 0.8). A
+# head that turns to such a wall gives a tracker nothing to hold on to, which is where notebook 20's SLAM
+# loses frames. The walkable floor (green) keeps 0.3 m from walls and 0.25 m from furniture; the signed
+# distance is analytic.
 
 # %%
 scene = build_scene(plan.scenes[0], config)

@@ -491,9 +491,10 @@ print(markdown_table(("", "paper / release", f"ours ({profile})"), paper))
 #   to about a centimetre after Sim(3) where the view is textured; where the head faces a wall from close
 #   up, frames are not registered and the track splits into segments with separate gauges, which the
 #   result reports (registered mask, segments, warnings) rather than hiding.
-# * Its head rotations are accurate on these renders (section 4), even with the head-mounted camera's
-#   motion blur, exposure changes, noise and compression that notebook 10 adds (its failure cases are in the
-#   per-frame figure of section 4): the paper's reason for replacing them with HeadNet's does not hold here.
+# * How good its head rotations are on these renders (the head-mounted camera's blur, exposure changes,
+#   noise and compression, and plain painted walls: notebook 10) is section 4's measurement, with the
+#   sequences where they fail and the frames it loses; whether the paper's reason for replacing them with
+#   HeadNet's holds here is decided there from the numbers.
 # * The raw SLAM head track, placed on the first ground-truth head pose as in the paper, is far off in
 #   T_head because its scale is arbitrary: this is what HeadNet's scale and GravityNet's gravity fix
 #   (notebooks 30 and 40; Tables 2 and 4 are notebook 40's).

@@ -58,6 +58,10 @@ class ProceduralSceneConfig:
     """Texture atlas side, texels (one atlas per scene)."""
     texels_per_metre: float = 256.0
     """Requested texel density (lowered automatically until every surface fits the atlas)."""
+    plain_walls: float = 0.8
+    """Share of walls and ceilings painted plain (one colour, a few posters), as most real rooms are; the rest
+    keeps its noise texture. 0: every surface textured, trackable everywhere (ARES-tiny before issue 19: on
+    it pycolmap lost no frame; with 0.8 a walk that ends facing a plain wall loses a fifth of its frames)."""
 
 
 @dataclass
@@ -120,6 +124,7 @@ class _Builder:
             self.materials,
             atlas_size=config.atlas_size,
             texels_per_metre=config.texels_per_metre,
+            plain_walls=config.plain_walls,
         )
         n = len(self.corners)
         positions = np.concatenate(self.corners)

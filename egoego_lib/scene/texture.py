@@ -77,12 +77,25 @@ def _palette(rng: np.random.Generator, material: Material) -> np.ndarray:
 
 
 def procedural_texture(
-    rng: np.random.Generator, height: int, width: int, material: Material, texels_per_metre: float
+    rng: np.random.Generator,
+    height: int,
+    width: int,
+    material: Material,
+    texels_per_metre: float,
+    plain: bool = False,
 ) -> np.ndarray:
-    """One surface's texture, (H, W, 3) uint8, unique to ``rng``'s state."""
+    """One surface's texture, (H, W, 3) uint8, unique to ``rng``'s state. ``plain``: a painted surface, one
+    colour with a faint unevenness and a tenth of the shapes (most real walls and ceilings: little for a
+    tracker to hold on to)."""
     if height < 1 or width < 1:
         raise ValueError(f"texture size must be positive, got {height}x{width}")
     pal = _palette(rng, material)
+    if plain:
+        faint = value_noise(rng, height, width, max(2.0, 0.1 * texels_per_metre), 3)
+        img = pal[0] * (1.0 + 0.04 * (faint[..., None] - 0.5))
+        img = np.clip(img * 255.0, 0, 255).astype(np.uint8)
+        _draw_shapes(rng, img, material, texels_per_metre, density_scale=0.1)
+        return img
     octaves = max(2, int(np.log2(max(height, width) / 2.0)))
     base = max(4.0, 0.6 * texels_per_metre) if material != "fabric" else max(4.0, 0.2 * texels_per_metre)
     n1 = value_noise(rng, height, width, base, octaves)
@@ -99,7 +112,9 @@ def procedural_texture(
     return img
 
 
-def _draw_shapes(rng: np.random.Generator, img: np.ndarray, material: Material, tpm: float) -> None:
+def _draw_shapes(
+    rng: np.random.Generator, img: np.ndarray, material: Material, tpm: float, density_scale: float = 1.0
+) -> None:
     """Random rectangles, discs, lines and polygons drawn in place, sized in metres.
 
     Their number grows with the surface's area, so a big wall is not one big pattern.
@@ -109,7 +124,7 @@ def _draw_shapes(rng: np.random.Generator, img: np.ndarray, material: Material, 
     density = {"floor": 0.8, "wall": 1.5, "ceiling": 0.4, "wood": 0.8, "fabric": 0.6, "painted": 2.0}[
         material
     ]
-    n = int(rng.poisson(density * area_m2 + 1.5))
+    n = int(rng.poisson(density_scale * (density * area_m2 + 1.5)))
     for _ in range(n):
         colour = tuple(int(c) for c in rng.integers(0, 256, 3))
         kind = rng.integers(0, 4)
@@ -191,8 +206,10 @@ def build_atlas(
     texels_per_metre: float = 160.0,
     min_cell: int = 8,
     gutter: int = 4,
+    plain_walls: float = 0.0,
 ) -> Atlas:
-    """One unique texture per surface of metric size ``extents_m[i] = (width, height)``.
+    """One unique texture per surface of metric size ``extents_m[i] = (width, height)``; a share
+    ``plain_walls`` of the walls and ceilings is painted plain (``procedural_texture(plain=True)``).
 
     The density starts at ``texels_per_metre`` and is lowered by 10 % steps until all cells fit.
     """
@@ -210,7 +227,8 @@ def build_atlas(
         raise ValueError(f"{len(extents_m)} surfaces do not fit a {atlas_size}^2 atlas; raise atlas_size")
     image = np.zeros((atlas_size, atlas_size, 3), np.uint8)
     for cell, material in zip(cells, materials, strict=True):
-        tex = procedural_texture(rng, cell.height, cell.width, material, tpm)
+        plain = plain_walls > 0 and material in ("wall", "ceiling") and rng.random() < plain_walls
+        tex = procedural_texture(rng, cell.height, cell.width, material, tpm, plain=plain)
         image[cell.y : cell.y + cell.height, cell.x : cell.x + cell.width] = tex
         # replicate the border into the gutter so lower mip levels do not bleed neighbours in
         g = gutter // 2

@@ -116,6 +116,7 @@ def room_config(config: LongWalkConfig) -> ProceduralSceneConfig:
         furniture_kinds=("shelf", "sofa", "cabinet"),
         furniture_per_10m2=(0.5, 0.9),
         atlas_size=4096,  # ~120 texels per metre over a 13 m room (the default 2048 gives ~60: blurry)
+        plain_walls=0.0,  # textured everywhere: the scaling benchmark measures time, not SLAM's failures
     )
 
 

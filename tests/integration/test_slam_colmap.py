@@ -14,7 +14,7 @@ import tyro
 from egoego_lib.render import HeadCamera, Renderer, camera_poses, write_video
 from egoego_lib.render.camera import T_HEAD_CAM
 from egoego_lib.scene.placement import PlacementConfig, Placer
-from egoego_lib.scene.procedural import make_procedural_scene
+from egoego_lib.scene.procedural import ProceduralSceneConfig, make_procedural_scene
 from egoego_lib.slam import (
     ColmapBackend,
     ColmapConfig,
@@ -31,9 +31,13 @@ from egoego_lib.synth import procedural_walk
 N, SIZE = 48, 128
 
 
+TEXTURED = ProceduralSceneConfig(plain_walls=0.0)
+"""Every surface textured: these tests check SLAM's plumbing, not where plain walls make it fail."""
+
+
 def render_walk(clip_frames: int, keep: int, cam: HeadCamera) -> tuple[np.ndarray, np.ndarray]:
     """The first ``keep`` frames of a placed procedural walk in room 5 through ``cam``: (rgb, T_world_cam)."""
-    scene = make_procedural_scene(5)
+    scene = make_procedural_scene(5, TEXTURED)
     clip = procedural_walk(clip_frames, speed=0.9, turn_rate_deg=20.0, seed=3)
     placement = Placer(scene, PlacementConfig(window=clip_frames, min_frames=keep, drop_frames=0)).place(
         clip, np.random.default_rng(1)

@@ -17,7 +17,7 @@ from egoego_lib.flow import (
 )
 from egoego_lib.render import HeadCamera, Renderer, camera_poses, flow_sequence
 from egoego_lib.scene.placement import PlacementConfig, Placer
-from egoego_lib.scene.procedural import make_procedural_scene
+from egoego_lib.scene.procedural import ProceduralSceneConfig, make_procedural_scene
 from egoego_lib.synth import procedural_walk
 
 QUIET = DisFlowConfig(progress=False)
@@ -26,7 +26,7 @@ QUIET = DisFlowConfig(progress=False)
 @pytest.fixture(scope="module")
 def rendered():
     """8 frames of a placed walk in a procedural room, 128 x 128, with depth and camera poses."""
-    scene = make_procedural_scene(3)
+    scene = make_procedural_scene(3, ProceduralSceneConfig(plain_walls=0.0))  # flow needs texture to measure
     clip = procedural_walk(80, speed=0.8, turn_rate_deg=15.0, seed=0)
     placement = Placer(scene, PlacementConfig(window=80, min_frames=60, drop_frames=0)).place(
         clip, np.random.default_rng(0)
