@@ -100,6 +100,40 @@ def test_each_surface_has_its_own_texture():
     assert all(np.abs(np.diff(c, axis=1)).mean() > 1.0 for c in crops)
 
 
+def test_plain_walls_are_flat_and_only_walls_and_ceilings():
+    extents = np.array([[4.0, 2.5]] * 8 + [[3.0, 3.0]] * 4 + [[0.5, 0.5]] * 8)
+    materials = ["wall"] * 8 + ["ceiling"] * 4 + ["wood"] * 8
+
+    def gradient(plain: float) -> np.ndarray:
+        atlas = build_atlas(
+            np.random.default_rng(0),
+            extents,
+            materials,
+            atlas_size=1024,
+            texels_per_metre=100.0,
+            plain_walls=plain,
+        )
+        crops = [
+            atlas.image[c.y : c.y + c.height, c.x : c.x + c.width].astype(np.float64) for c in atlas.cells
+        ]
+        steps = [np.abs(np.diff(c, axis=1)) for c in crops]
+        return np.array([np.median(d) for d in steps]), np.array([d.mean() for d in steps])
+
+    (_, textured), (plain, plain_mean), (some, _) = gradient(0.0), gradient(1.0), gradient(0.5)
+    assert (textured > 1.0).all()
+    assert (plain[:12] < 0.5).all(), "painted: the median pixel step is below half a grey level"
+    assert (plain_mean[12:] > 1.0).all(), "furniture keeps its texture"
+    assert 0 < (some[:12] < 0.5).sum() < 12
+    default = build_atlas(
+        np.random.default_rng(0), extents, materials, atlas_size=1024, texels_per_metre=100.0
+    )
+    off = build_atlas(
+        np.random.default_rng(0), extents, materials, atlas_size=1024, texels_per_metre=100.0, plain_walls=0.0
+    )
+    assert np.array_equal(default.image, off.image), "0 draws nothing: textured scenes are unchanged"
+    assert ProceduralSceneConfig().plain_walls == 0.8
+
+
 def test_shelf_packer_places_disjoint_cells_inside_the_atlas():
     sizes = np.random.default_rng(3).integers(4, 200, (80, 2))
     cells = pack_shelves(sizes, 1024, gutter=4)
