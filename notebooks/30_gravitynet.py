@@ -153,9 +153,11 @@ print(f"{sim['tracks']} tracks from {sim['clips']}")
 # ## 4. Real SLAM on the ARES-tiny test sequences (the honest number)
 #
 # pycolmap's tracks of the unseen-room test sequences (notebook 20's cache; missing ones are run here). The
-# true up in each SLAM frame comes from the Sim(3) alignment of the SLAM track to the ground truth. SLAM's
-# rotations are accurate here (notebook 20, section 4), so what differs from the simulated tracks of
-# section 3 is mostly the motions: a cartwheel, a get-up that starts lying on the floor.
+# true up in each SLAM frame comes from the best constant rotation between SLAM's camera orientations and
+# the true ones (`SlamEvaluation.rotation_offset`), not from the Sim(3) fitted on positions, which a nearly
+# straight walk leaves loose by tens of degrees about its direction (notebook 20's "rot °" column). What
+# differs from the simulated tracks of section 3: the motions (a cartwheel, a get-up that starts lying on
+# the floor) and SLAM's own failures where it faces a plain wall (notebook 20, section 4).
 
 # %%
 dataset = (  # the full profile's is notebook 10's dataset_dir
@@ -228,7 +230,7 @@ P_gt = side.input.T_world_cam[main, :3, 3] - side.input.T_world_cam[main][0, :3,
 ups = {
     "GravityNet": run.model.predict_up(T_slam[:, :3, :3] @ np.asarray(R_HEAD_CAM).T, T_slam[:, :3, 3]),
     "level prior": level_prior_up(T_slam),
-    "true up": side.evaluation.alignment.R.T @ UP,
+    "true up": side.evaluation.rotation_offset.T @ UP,
 }
 
 

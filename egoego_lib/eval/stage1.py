@@ -191,7 +191,7 @@ def evaluate_sequence(
     }
     if run.evaluation is not None:
         a = run.evaluation.alignment  # p_gt ~ s R p_slam + t
-        up_true = a.R.T @ UP
+        up_true = run.evaluation.rotation_offset.T @ UP  # from orientations: the fit on positions is loose
         diag |= {
             "scale_rel_err": float(ev.scale / a.scale - 1.0),
             "gravity_err_deg": angle_deg(ev.up_slam, up_true) if ev.up_slam is not None else float("nan"),
@@ -392,7 +392,9 @@ def gravity_errors_real(
     modes: tuple[str, ...] = ("first", "average"),
 ) -> list[dict[str, Any]]:
     """GravityNet's angular error on real pycolmap SLAM of ARES sequences (the honest number): the true
-    up in the SLAM frame comes from the Sim(3) alignment of the SLAM track to the ground truth."""
+    up in the SLAM frame comes from the best constant rotation between SLAM's and the true camera
+    orientations (``SlamEvaluation.rotation_offset``; the Sim(3) fit on positions can be tens of degrees off
+    about a nearly straight path)."""
     out = []
     for row in split_rows(dataset_dir, split, max_sequences):
         run = sequence_slam(dataset_dir, row, slam_config)
@@ -402,7 +404,7 @@ def gravity_errors_real(
         main = res.segment == res.main_segment.index
         T = res.T_slam_cam[main]
         R_head = T[:, :3, :3] @ np.asarray(R_HEAD_CAM).T
-        up_true = run.evaluation.alignment.R.T @ UP
+        up_true = run.evaluation.rotation_offset.T @ UP
         out.append(
             {
                 "sequence": row["id"],

@@ -106,7 +106,11 @@ class SlamEvaluation:
     rot_err_aligned_deg: Float[Array, " N"]
     """Per-frame rotation error after the best constant rotation, degrees."""
     alignment: Sim3
-    """SLAM -> ground truth: ``p_gt ≈ s R p_slam + t``."""
+    """SLAM -> ground truth: ``p_gt ≈ s R p_slam + t`` (fitted on positions)."""
+    rotation_offset: Array = field(default_factory=lambda: np.eye(3))
+    """(3, 3) the best constant rotation SLAM -> ground truth on orientations, ``R_gt ≈ R_off R_slam``. The
+    world's up in the SLAM frame is ``R_off^T [0, 0, 1]``: well determined wherever SLAM's rotations are,
+    unlike the Sim(3)'s ``R``, which a nearly straight path leaves loose about its direction."""
     fps: float = 30.0
     notes: list[str] = field(default_factory=list)
 
@@ -191,6 +195,7 @@ def evaluate_trajectory(
         rot_err_deg=rot,
         rot_err_aligned_deg=rot_aligned,
         alignment=Sim3(float(s), np.asarray(R), np.asarray(t)),
+        rotation_offset=R_off,
         fps=fps,
         notes=notes,
     )

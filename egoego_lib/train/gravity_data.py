@@ -67,9 +67,9 @@ def allowed_runs(clip: MotionClip, windows, min_len: int) -> list[tuple[int, int
 
 def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
     """Head rotations (n, 3, 3) and camera positions (n, 3) of the ``slam_datasets`` sequences through real
-    pycolmap SLAM (the shared cache; run where missing), each in the world's orientation and in metres by the
-    Sim(3) fit of its main segment to the ground truth: SLAM's own rotation and position errors stay, its
-    gauge goes (the batch augmentation draws a new one). Sequences whose SLAM fails are skipped."""
+    pycolmap SLAM (the shared cache; run where missing), each turned to the world's orientation by the best
+    constant rotation onto the true camera orientations and put in metres by the Sim(3) scale: SLAM's own
+    rotation and position errors stay, its gauge goes (the batch augmentation draws a new one). Sequences whose SLAM fails are skipped."""
     if not config.slam_datasets:
         return []
     import warnings
@@ -104,8 +104,9 @@ def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple
         T = res.T_slam_cam[res.segment == res.main_segment.index]
         if len(T) < config.min_poses:
             continue
-        fit = run.evaluation.alignment
-        out.append((fit.apply_rotation(T[:, :3, :3]) @ R_cam_head, fit.apply(T[:, :3, 3])))
+        # one rotation for both, from the orientations (the positional fit is loose about a straight path)
+        R_off, scale = run.evaluation.rotation_offset, run.evaluation.alignment.scale
+        out.append((R_off @ T[:, :3, :3] @ R_cam_head, scale * T[:, :3, 3] @ R_off.T))
     return out
 
 

@@ -64,6 +64,30 @@ def test_rotation_alignment_removes_a_constant_orientation_offset():
     ev = evaluate_trajectory(Trajectory.from_matrices(rotated), GT)
     assert ev.metrics.ate_rmse < 1e-9 and ev.metrics.rot_aligned_rmse_deg < 1e-6
     np.testing.assert_allclose(ev.metrics.rot_rmse_deg, np.degrees(relative_angle(off, np.eye(3))), rtol=1e-6)
+    # the orientation fit finds the offset (R_gt = R_off R_est) where the position fit finds none
+    np.testing.assert_allclose(ev.rotation_offset, off.T, atol=1e-6)
+    np.testing.assert_allclose(ev.alignment.R, np.eye(3), atol=1e-6)
+
+
+def test_the_orientation_fit_gives_the_up_where_a_straight_path_leaves_the_position_fit_loose():
+    g = Sim3(0.3, random_rotations(1, np.random.default_rng(5))[0], np.array([1.0, 2.0, -1.0]))
+    straight = np.tile(np.eye(4), (60, 1, 1))
+    straight[:, 0, 3] = np.linspace(0.0, 3.0, 60)  # a nearly straight walk along x, head turning about z
+    straight[:, 1, 3] = 0.01 * np.sin(np.linspace(0.0, 6.0, 60))  # 1 cm of sway
+    straight[:, 2, 3] = 0.005 * np.cos(np.linspace(0.0, 12.0, 60))  # 5 mm of bob
+    yaw = np.linspace(0.0, 0.6, 60)
+    straight[:, :3, :3] = [[[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]] for a in yaw]
+    est = in_gauge(straight, g.inverse())
+    noise = np.random.default_rng(1).normal(scale=0.005 / g.scale, size=(60, 3))  # 5 mm, as SLAM's
+    est[:, :3, 3] += noise
+    ev = evaluate_trajectory(Trajectory.from_matrices(est, frame="slam", scale_known=False), straight)
+    up_true = g.inverse().R @ np.array([0.0, 0.0, 1.0])  # the world's up in the SLAM frame
+    up_fit = ev.rotation_offset.T @ np.array([0.0, 0.0, 1.0])
+    up_pos = ev.alignment.R.T @ np.array([0.0, 0.0, 1.0])
+    err = {
+        k: np.degrees(np.arccos(np.clip(u @ up_true, -1, 1))) for k, u in (("rot", up_fit), ("pos", up_pos))
+    }
+    assert err["rot"] < 1e-3 and err["pos"] > 1.0, err
 
 
 def test_the_main_segment_is_evaluated_and_coverage_reported():
