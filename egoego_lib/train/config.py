@@ -289,8 +289,13 @@ def _stage1_config(kind: ModelKind, profile: Profile) -> TrainConfig:
         big = kind == "gravitynet"
         return _full_adam_config(kind, data, 200_000 if big else 100_000, 64 if big else 8)
     if kind == "gravitynet":
+        # half of the pool from real SLAM of ARES-tiny's 16 longest training sequences (issue 19, item 3):
+        # on the test sequences' real SLAM the median error went from 17.4 to 10.6 degrees (prior 18.2)
         data = GravityDataConfig(
-            exclude_windows=plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test")
+            exclude_windows=plan_windows(STAGE1_EVAL.motions, STAGE1_EVAL.config, "test"),
+            slam_datasets=ares_tiny_train().datasets,
+            slam_share=0.5,
+            slam_sequences=16,
         )
         steps, batch, lr = 800, 32, 1e-3
     else:

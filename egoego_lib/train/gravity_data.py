@@ -9,9 +9,9 @@ and jitter (:func:`egoego_lib.slam.simulate_poses`, gauge off), stored as head r
 ``R_cam @ R_HEAD_CAM^T`` and camera positions (GravityNet's input convention, see
 :mod:`egoego_lib.models.gravitynet`). With ``slam_datasets`` (not in the release), ``slam_share`` of the pool
 is cropped instead from real pycolmap SLAM of ARES sequences (:func:`slam_tracks`): the tracks GravityNet
-meets at test time, with SLAM's own errors. Measured on ARES-tiny (16 train sequences, half the pool): the
-median error on the 4 test sequences' real SLAM went from 15.0 to 14.6 degrees (level-first-frame prior
-15.2), so the tiny profile keeps the simulated pool only.
+meets at test time, with SLAM's own errors. Measured on ARES-tiny (half of the pool from its 16 longest
+training sequences, the tiny profile's setting): on the 4 test sequences' real SLAM the median error went
+from 17.4 to 10.6 degrees and the mean from 54.2 to 33.5 (level-first-frame prior: 18.2 / 31.8).
 
 Each **batch** draws pool entries by the loop's seeded order and augments them as the release: a uniform
 random rotation ``A`` of rotations and frame-0-relative positions, and a random scale of the positions
