@@ -76,8 +76,8 @@ def resolve_config(
         if stride is not None:
             d = replace(d, stride=stride)
     elif isinstance(d, GravityDataConfig):
-        if data:
-            d = replace(d, sources=tuple(str(p) for p in data))
+        if data:  # the user's clips replace the profile's data, its real-SLAM datasets included
+            d = replace(d, sources=tuple(str(p) for p in data), slam_datasets=())
         if holdout:
             d = replace(d, exclude=tuple(holdout))
         if stride is not None:
@@ -133,7 +133,8 @@ def train_command(
             (PoseReg) or kinpoly_of (Kinpoly-OF).
         profile: tiny (small model, minutes on 2 CPU cores, data_tiny) or full (paper sizes and schedule).
         out: Run folder (checkpoint last.pt, config.json, loss.jsonl, git.diff).
-        data: Stage 2 and gravitynet: folders of native clips, DIR:train or DIR:test picks a split of
+        data: Stage 2 and gravitynet: folders of native clips (for gravitynet they replace the profile's real-SLAM
+            tracks of ARES-tiny too), DIR:train or DIR:test picks a split of
             DIR/split.json (tiny default: data_tiny:train; full: required). headnet, posereg, kinpoly_of: ARES
             dataset folders (egoego synth output; their train split; tiny default: ARES-tiny's train rooms plus
             8 more rooms).

@@ -207,11 +207,13 @@ def augmented_examples(
 class GravityTask:
     """The :class:`~egoego_lib.train.task.Task` of GravityNet (module docstring)."""
 
-    def __init__(self, config: GravityDataConfig, batch_size: int, seed: int, window: int = 120) -> None:
+    def __init__(
+        self, config: GravityDataConfig, batch_size: int, seed: int, window: int = 120, progress: bool = False
+    ) -> None:
         self.config, self.batch_size, self.seed = config, batch_size, seed
         clips = gravity_clips(config)
         self.clip_names = [c.name for c in clips]
-        tracks = slam_tracks(config, progress=True)
+        tracks = slam_tracks(config, progress=progress)
         pool = make_pool(config, window, seed, clips, tracks)
         self.R = torch.from_numpy(pool["R"])
         self.p = torch.from_numpy(pool["p"])

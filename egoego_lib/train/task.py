@@ -102,7 +102,9 @@ def make_task(config, state: dict[str, Any] | None = None, progress: bool = Fals
     if isinstance(data, GravityDataConfig):
         from egoego_lib.train.gravity_data import GravityTask
 
-        return GravityTask(data, config.batch_size, config.seed, window=config.model.window)
+        return GravityTask(
+            data, config.batch_size, config.seed, window=config.model.window, progress=progress
+        )
     if isinstance(data, HeadDataConfig) and config.model.kind in VIDEO_BASELINE_KINDS:
         from egoego_lib.train.video_data import VideoBaselineTask
 
