@@ -85,21 +85,22 @@ def main() -> int:
         gl_renderer = renderer.ctx.info["GL_RENDERER"]
         renderer.set_scene(scene.mesh)
         renderer.render_many(poses[:16])  # warm-up: shader compilation, texture upload
-        fps = 0.0
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            for _rgb, _depth in renderer.iter_render(poses):
-                pass
-            fps = max(fps, len(poses) / (time.perf_counter() - t0))
-        fps_fx = 0.0
+
+        def best_fps(batches) -> float:
+            """Frames per second of the fastest of ``--repeats`` passes over ``poses``."""
+            best = 0.0
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                for _batch in batches():
+                    pass
+                best = max(best, len(poses) / (time.perf_counter() - t0))
+            return best
+
         fx = camera_options("head-mounted")["effects"]
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            for _rgb, _depth in render_with_effects(
-                renderer, poses, 30.0, fx, np.random.default_rng(0), cam.fy
-            ):
-                pass
-            fps_fx = max(fps_fx, len(poses) / (time.perf_counter() - t0))
+        fps = best_fps(lambda: renderer.iter_render(poses))
+        fps_fx = best_fps(
+            lambda: render_with_effects(renderer, poses, 30.0, fx, np.random.default_rng(0), cam.fy)
+        )
 
         spec = SceneSpec("bench", "procedural", args.seed, None, "train")
         ctx = SceneContext(spec, scene, placer)

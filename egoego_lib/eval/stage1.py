@@ -17,7 +17,6 @@ notebooks 20, 30 and 40 (:mod:`egoego_lib.synth.cache`).
 from __future__ import annotations
 
 import sys
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -49,9 +48,8 @@ from egoego_lib.progress import tqdm
 from egoego_lib.render.camera import camera_poses, head_poses
 from egoego_lib.slam import SimulatedSlam, SimulatedSlamConfig, up_in_slam
 from egoego_lib.slam.base import SlamError
-from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
-from egoego_lib.slam.command import SlamRun, run_slam
-from egoego_lib.synth.cache import slam_cache_dir
+from egoego_lib.slam.colmap import ColmapConfig
+from egoego_lib.synth.cache import sequence_slam
 from egoego_lib.synth.dataset import load_manifest
 from egoego_lib.synth.sequence import load_sequence
 from egoego_lib.train.head_data import head_targets, sequence_features
@@ -70,20 +68,6 @@ def split_rows(dataset_dir: str | Path, split: str, max_sequences: int | None = 
     rows = [m for m in load_manifest(resolve(dataset_dir)) if split == "all" or m["split"] == split]
     rows.sort(key=lambda m: (-m["frames"], m["id"]))
     return rows[:max_sequences] if max_sequences else rows
-
-
-def sequence_slam(
-    dataset_dir: str | Path, row: dict[str, Any], config: ColmapConfig | None = None
-) -> SlamRun:
-    """pycolmap SLAM of one sequence, through the shared per-sequence cache (notebook 20 fills it)."""
-    folder = resolve(dataset_dir)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return run_slam(
-            folder / row["path"],
-            ColmapBackend(config or ColmapConfig()),
-            cache_dir=slam_cache_dir(folder, row["id"]),
-        )
 
 
 MIN_TRACK_FRAMES = 4

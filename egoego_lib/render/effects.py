@@ -29,7 +29,10 @@ from typing import Protocol
 
 import numpy as np
 from jaxtyping import Float, UInt8
-from scipy.spatial.transform import Rotation, Slerp
+
+from egoego_lib.geometry.rotations import relative_angle
+from egoego_lib.geometry.transforms import make_transform
+from egoego_lib.motion.resample import resample_linear, resample_rotations
 
 Array = np.ndarray
 
@@ -133,15 +136,9 @@ def exposure_poses(
     assert T_world_cam.shape == (n, 4, 4), T_world_cam.shape
     span = exposure_ms * 1e-3 * fps  # in frames
     offsets = span * (np.arange(subframes) / max(subframes - 1, 1) - 1.0)  # [-span, 0]
-    times = np.clip(np.arange(n)[:, None] + offsets[None, :], 0.0, n - 1)  # (T, S)
-    if n == 1:
-        return np.broadcast_to(T_world_cam[:, None], (1, subframes, 4, 4)).copy()
-    slerp = Slerp(np.arange(n), Rotation.from_matrix(T_world_cam[:, :3, :3]))
-    out = np.zeros((n, subframes, 4, 4))
-    out[..., 3, 3] = 1.0
-    out[..., :3, :3] = slerp(times.ravel()).as_matrix().reshape(n, subframes, 3, 3)
-    for c in range(3):
-        out[..., c, 3] = np.interp(times, np.arange(n), T_world_cam[:, c, 3])
+    times = np.clip(np.arange(n)[:, None] + offsets[None, :], 0.0, n - 1).ravel()  # (T * S,)
+    R = resample_rotations(T_world_cam[:, None, :3, :3], times)[:, 0]  # slerp between frames
+    out = make_transform(R, resample_linear(T_world_cam[:, :3, 3], times)).reshape(n, subframes, 4, 4)
     out[:, -1] = T_world_cam  # exact at t
     return out
 
@@ -200,8 +197,7 @@ class EffectsRecord:
 def _blur_extent_px(poses: Float[Array, "S 4 4"], focal_px: float, depth_m: float = 2.0) -> float:
     """Image motion over one exposure: the rotation's angle times the focal length plus the translation at
     ``depth_m`` (a rough, scene-independent size of the blur)."""
-    R0, R1 = poses[0, :3, :3], poses[-1, :3, :3]
-    angle = float(np.arccos(np.clip((np.trace(R0.T @ R1) - 1) / 2, -1.0, 1.0)))
+    angle = float(relative_angle(poses[-1, :3, :3], poses[0, :3, :3]))
     shift = float(np.linalg.norm(poses[-1, :3, 3] - poses[0, :3, 3])) / depth_m
     return focal_px * (angle + shift)
 

@@ -170,6 +170,25 @@ def slam_cache_dir(dataset_dir: str | Path, sequence_id: str, root: str | Path |
     return sequence_cache_dir(dataset_dir, sequence_id, "slam", root)
 
 
+def sequence_slam(dataset_dir: str | Path, row: dict[str, Any], config: Any = None) -> Any:
+    """pycolmap SLAM (``egoego_lib.slam.command.SlamRun``) of one sequence of an ARES dataset, through the
+    shared per-sequence cache (notebook 20 fills it); ``config``: a ``ColmapConfig`` (default: its defaults).
+    Evaluation, GravityNet's real-SLAM tracks and the notebooks all read SLAM through here."""
+    import warnings
+
+    from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
+    from egoego_lib.slam.command import run_slam
+
+    folder = resolve(dataset_dir)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_slam(
+            folder / row["path"],
+            ColmapBackend(config or ColmapConfig()),
+            cache_dir=slam_cache_dir(folder, row["id"]),
+        )
+
+
 def plan_windows(
     motions_dir: str | Path, config: SynthConfig, split: str = "test"
 ) -> tuple[tuple[str, int, int], ...]:
@@ -223,5 +242,6 @@ __all__ = [
     "overlaps",
     "plan_windows",
     "sequence_cache_dir",
+    "sequence_slam",
     "slam_cache_dir",
 ]

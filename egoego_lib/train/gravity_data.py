@@ -72,12 +72,8 @@ def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple
     rotation and position errors stay, its gauge goes (the batch augmentation draws a new one). Sequences whose SLAM fails are skipped."""
     if not config.slam_datasets:
         return []
-    import warnings
-
     from egoego_lib.progress import tqdm
-    from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
-    from egoego_lib.slam.command import run_slam
-    from egoego_lib.synth.cache import slam_cache_dir
+    from egoego_lib.synth.cache import sequence_slam
     from egoego_lib.train.config import HeadDataConfig
     from egoego_lib.train.head_data import training_rows
 
@@ -91,13 +87,7 @@ def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple
     for folder, row in tqdm(
         rows, desc="real SLAM tracks", unit="sequence", disable=not progress, leave=False
     ):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run = run_slam(
-                folder / row["path"],
-                ColmapBackend(ColmapConfig()),
-                cache_dir=slam_cache_dir(folder, row["id"]),
-            )
+        run = sequence_slam(folder, row)
         if run.evaluation is None:
             continue
         res = run.result
