@@ -12,8 +12,10 @@ dialects); training = data_tiny's train split + the corpus's train split minus i
 Printed: per model its parameters, steps and training seconds; Table 3 on the first 120 frames of each
 test clip and on whole clips (single sample = the mean over the draws of each draw's metrics; best of N =
 the oracle pick against the ground truth), for the head-relative default and the release's
-representation; Kinpoly-Head from the ground-truth first pose (its own evaluation, the ``official``
-protocol) and from its learned start (``gt_free``); the drift check on a 60 s walk; and the targets:
+representation, and the diffusion model after one DDIM step (its answer from the head alone at the
+noisiest step, which is what sets its MPJPE); Kinpoly-Head from the ground-truth first pose (its own
+evaluation, the ``official`` protocol) and from its learned start (``gt_free``); MPJPE by corpus folder
+(skeleton dialect); the drift check on a 60 s walk; and the targets:
 
 - single sample, new default: MPJPE <= 0.9x the best baseline, FS <= 0.5x the best baseline,
   T_head <= 30 mm and O_head <= 0.05 from the GT head;
@@ -117,6 +119,24 @@ def head_error_over_time(
     return out
 
 
+def folder_means(per_clip: dict, methods: tuple[str, ...]) -> dict[str, dict[str, dict[str, float]]]:
+    """Per method and corpus folder (the clip name before its first ``-``): mean MPJPE and FS, clips."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for m in methods:
+        groups: dict[str, list[dict[str, float]]] = {}
+        for clip, metrics in per_clip[m].items():
+            groups.setdefault(clip.split("-", 1)[0], []).append(metrics)
+        out[m] = {
+            f: {
+                "MPJPE": float(np.mean([r["MPJPE"] for r in rs])),
+                "FS": float(np.mean([r["FS"] for r in rs])),
+                "clips": len(rs),
+            }
+            for f, rs in sorted(groups.items())
+        }
+    return out
+
+
 def rows(results: dict, keys: list[str], facts: dict) -> list[list]:
     out = []
     for k in keys:
@@ -195,8 +215,13 @@ def main(
     if official_runs:
         off = evaluate_stage2(corpus, [official_runs["diffusion"]], cfg, split="test")
         results.update({k: v for k, v in off.items() if not k.startswith("_")})
-    for t, n, label in ((0.0, 1, "diffusion (DDIM mode, T=0)"), (1.0, samples, "diffusion (T=1)")):
-        alt = replace(cfg, samples=n, options=replace(opts, sampler=replace(opts.sampler, temperature=t)))
+    for t, n, k, label in (
+        (0.0, 1, steps, "diffusion (DDIM mode, T=0)"),
+        (1.0, samples, steps, "diffusion (T=1)"),
+        (0.0, 1, 1, "diffusion (one DDIM step)"),
+    ):
+        sampler = replace(opts.sampler, temperature=t, steps=k)
+        alt = replace(cfg, samples=n, options=replace(opts, sampler=sampler))
         for k, v in evaluate_stage2(corpus, [runs["diffusion"]], alt, split="test").items():
             if not k.startswith("_"):
                 results[k.replace("diffusion", label)] = v
@@ -205,6 +230,7 @@ def main(
         if not k.startswith("_") and "oracle" not in k:
             name, _, rest = k.partition(" [")
             results[f"{name} (no foot lock)" + (f" [{rest}" if rest else "")] = v
+    by_folder = folder_means(results["_per_clip"], ("diffusion", "avatarposer", "kinpoly_head"))
     facts = {k: model_facts(v) for k, v in runs.items()}
     drift = drift_check(runs["diffusion"], opts)
     drift_official = drift_check(official_runs["diffusion"], opts) if official_runs else None
@@ -224,6 +250,7 @@ def main(
         "drift_60s_walk_official": drift_official,
         "head_error_over_time_mm": over_time,
         "test_subjects": list(TEST_SUBJECTS),
+        "mpjpe_by_folder_first120": by_folder,
         "sampler": {"method": "ddim", "steps": steps, "temperature": temperature, "samples": samples},
         "seconds": round(time.perf_counter() - t0, 1),
     }
@@ -241,6 +268,7 @@ def main(
             oracle,
             "diffusion (DDIM mode, T=0)",
             "diffusion (T=1)",
+            "diffusion (one DDIM step)",
             "avatarposer",
             "kinpoly_head",
             "kinpoly_head (learned start)",
@@ -252,6 +280,14 @@ def main(
         ]
         print(f"\n## Table 3 on held-out CMU subjects {', '.join(TEST_SUBJECTS)}: {title}\n")
         print(markdown_table(head, rows(results, [k + suffix for k in keys], facts)))
+    print("\n## MPJPE by corpus folder (first 120 frames, single sample, mm)\n")
+    folders = sorted(next(iter(by_folder.values())))
+    print(
+        markdown_table(
+            ["method", *(f"{f} ({by_folder['diffusion'][f]['clips']})" for f in folders)],
+            [[m, *(round(v[f]["MPJPE"], 1) for f in folders)] for m, v in by_folder.items()],
+        )
+    )
     print(
         f"\nDDIM-{steps}, temperature {temperature}, N = {samples}; every model {n_steps} steps at batch "
         f"{facts['diffusion']['batch']}; parameters: "

@@ -26,6 +26,7 @@ from egoego_lib.models.diffusion import (
     SamplerConfig,
     beta_schedule,
     ddim_timesteps,
+    noisiest_steps,
 )
 from egoego_lib.models.flow_encoder import FlowFeatureConfig, flow_features, rigid_motion_fit
 from egoego_lib.models.gravitynet import GravityNet, GravityNetConfig, gravity_features
@@ -77,6 +78,7 @@ __all__ = [
     "integrate_rotations",
     "model_config_from_dict",
     "model_preset",
+    "noisiest_steps",
     "num_parameters",
     "rigid_motion_fit",
     "to_dict",

@@ -50,6 +50,23 @@ class DiffusionConfig:
     """What the network outputs: x0 itself (the release) or v, with ``x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v``
     (Salimans & Ho 2022): the same x0 loss, but a skip connection that hands the network the noisy input
     at low noise, so its capacity goes to the high-noise steps."""
+    input_scaling: Literal["none", "signal"] = "none"
+    """What the denoiser is handed as its noisy input: x_t itself (the release) or ``sqrt(a_t) x_t``
+    (``signal``), which fades the input out as it becomes noise, so that at the noisiest steps the
+    frame tokens hold the head condition alone instead of 198 dims of noise the network must learn to
+    ignore with the same weights that pass x_t through at low noise. The v-parameterization's skip
+    (``x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v``) still hands it x_t in full. Measured on the held-out CMU
+    subjects with the benchmark's recipe (6000 steps), it sharpens the answer from the head alone (one
+    DDIM step: 131.5 -> 127.7 mm MPJPE) but the low-noise steps then move away from it (DDIM-50 at
+    temperature 0.3: 130.9 -> 137.1 mm, FS 10.8 -> 17.0 mm): off by default."""
+    high_noise_share: float = 0.0
+    """Share of training windows whose diffusion step is drawn from the noisiest fifth of the schedule
+    (``t >= 0.8 T``) instead of uniformly (0 = the release). There x_t carries almost nothing of x0, so
+    the network answers from the head alone: the step every sample starts from, and the one that sets its
+    accuracy (one DDIM step from t = T - 1 is within 3 mm of 50 steps' MPJPE). Measured on the held-out
+    CMU subjects after 2000 steps of the benchmark's recipe, 0.5 barely moves the one-step answer
+    (133.1 -> 132.6 mm) and leaves the low-noise steps under-trained (DDIM-50 138 -> 153 mm): off by
+    default."""
     cond_drop: float = 0.0
     """Share of training windows whose condition is replaced by zeros, so that the same network also
     models the unconditional motion and can be sampled with classifier-free guidance (0 = the release;
@@ -76,7 +93,9 @@ class SamplerConfig:
     representation, :data:`HEAD_RELATIVE_TEMPERATURE` for the head-relative one."""
     guidance: float = 1.0
     """Classifier-free guidance weight: x0 = x0(no condition) + w (x0(condition) - x0(no condition));
-    1 = plain conditional sampling (the release). Needs a model trained with ``cond_drop > 0``."""
+    1 = plain conditional sampling (the release). Needs a model trained with ``cond_drop > 0``. Measured
+    on the held-out CMU subjects after 2000 steps of the benchmark's recipe with cond_drop 0.15: weights
+    1 / 2 / 3 give MPJPE 142 / 163 / 181 mm; stronger guidance does not make the legs follow the head."""
 
     @property
     def num_evaluations(self) -> int | None:
@@ -108,6 +127,25 @@ accuracy and still draws different bodies."""
 def _normal_quantile(p: float) -> float:
     """x with P(N(0, 1) < x) = p (so ``randn > x`` keeps a share 1 - p)."""
     return float(torch.distributions.Normal(0.0, 1.0).icdf(torch.tensor(p)))
+
+
+HIGH_NOISE_FROM = 0.8
+"""Where the noisiest part of the schedule starts, as a share of its steps (``high_noise_share``)."""
+
+
+def noisiest_steps(
+    rng: StepRandom, uniform: Int[Tensor, " B"], timesteps: int, share: float
+) -> Int[Tensor, " B"]:
+    """Training steps: ``uniform`` (the release's t ~ U{0 .. T-1}) with a ``share`` of the rows redrawn
+    from U{0.8 T .. T-1}. The extra draws come after the release's, so share 0 leaves its stream as it is."""
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"high_noise_share must be in [0, 1], got {share}")
+    if share == 0.0:
+        return uniform
+    lo = int(HIGH_NOISE_FROM * timesteps)
+    high = rng.randint(timesteps - lo).to(uniform.device) + lo
+    pick = rng.randn(1)[:, 0].to(uniform.device) > _normal_quantile(1.0 - share) if share < 1.0 else None
+    return high if pick is None else torch.where(pick, high, uniform)
 
 
 def beta_schedule(config: DiffusionConfig) -> Float[Tensor, " T"]:
@@ -192,6 +230,12 @@ class HeadDiffusion(nn.Module):
         )
         return cond * self.cond_mask + fill * (1.0 - self.cond_mask)
 
+    def _denoise(self, x_t: Tensor, t: Tensor, cond: Tensor, valid: Tensor) -> Tensor:
+        """The network's raw output on x_t (scaled by ``input_scaling``)."""
+        if self.config.diffusion.input_scaling == "signal":
+            x_t = self._at(self.sqrt_ac, t).to(x_t.dtype) * x_t
+        return self.denoiser(x_t, t, cond, valid)
+
     def _x0(self, out: Tensor, x_t: Tensor, t: Tensor) -> Tensor:
         """The network's x0 estimate from its output (``parameterization``)."""
         if self.config.diffusion.parameterization == "x0":
@@ -210,6 +254,7 @@ class HeadDiffusion(nn.Module):
         t = rng.randint(self.timesteps).to(x0.device)
         noise = rng.randn(T, POSE_DIMS).to(x0.device)
         cond_noise = rng.randn(T, POSE_DIMS).to(x0.device)
+        t = noisiest_steps(rng, t, self.timesteps, self.config.diffusion.high_noise_share)
         x_t = self.q_sample(x0, t, noise)
         if self.official_condition:
             cond = x0
@@ -218,7 +263,7 @@ class HeadDiffusion(nn.Module):
         elif self.config.diffusion.cond_drop > 0:
             keep = (rng.randn(1)[:, 0] > _normal_quantile(self.config.diffusion.cond_drop)).to(x0.device)
             cond = cond * keep[:, None, None].to(cond.dtype)
-        pred = self._x0(self.denoiser(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
+        pred = self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
         diff = pred.float() - x0
         d = self.config.diffusion
         terms = diff.abs() if d.loss == "l1" else diff.square()
@@ -267,9 +312,9 @@ class HeadDiffusion(nn.Module):
 
         def x0_hat(x: Tensor, t: int) -> Tensor:
             tt = torch.full((B,), t, dtype=torch.long, device=cond.device)
-            out = self._x0(self.denoiser(x, tt, self.condition(cond, randn()), valid).float(), x, tt)
+            out = self._x0(self._denoise(x, tt, self.condition(cond, randn()), valid).float(), x, tt)
             if guided:
-                free = self._x0(self.denoiser(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
+                free = self._x0(self._denoise(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
                 out = free + s.guidance * (out - free)
             out = out.clamp(-1.0, 1.0) if clip else out
             if trace is not None:

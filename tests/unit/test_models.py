@@ -29,6 +29,7 @@ from egoego_lib.models import (
     from_dict,
     model_config_from_dict,
     model_preset,
+    noisiest_steps,
     num_parameters,
     to_dict,
 )
@@ -198,6 +199,41 @@ def test_diffusion_loss_is_deterministic_per_step():
     assert a.shape == (4, 20, POSE_DIMS) and (a >= 0).all()
     torch.testing.assert_close(a, b)
     assert not torch.allclose(a, c)
+
+
+def test_high_noise_share_redraws_that_share_of_steps_from_the_noisiest_fifth():
+    uniform = StepRandom(0, 1, 4000).randint(1000)
+    rng = StepRandom(0, 1, 4000)
+    assert torch.equal(noisiest_steps(rng, rng.randint(1000), 1000, 0.0), uniform)  # the release's draw
+    rng = StepRandom(0, 1, 4000)
+    t = noisiest_steps(rng, rng.randint(1000), 1000, 0.5)
+    changed = t != uniform
+    assert (t[changed] >= 800).all() and t.max() <= 999
+    # half redrawn (a fifth of those land where they were drawn from anyway): P(t >= 800) = 0.5 + 0.5 * 0.2
+    assert abs((t >= 800).float().mean().item() - 0.6) < 0.03
+    rng = StepRandom(0, 1, 4000)
+    assert (noisiest_steps(rng, rng.randint(1000), 1000, 1.0) >= 800).all()
+    with pytest.raises(ValueError, match="high_noise_share"):
+        noisiest_steps(rng, uniform, 1000, 1.5)
+
+
+@pytest.mark.parametrize("scaling", ["none", "signal"])
+def test_input_scaling_hands_the_denoiser_the_signal_share_of_x_t(scaling):
+    model = micro_diffusion(timesteps=30, input_scaling=scaling)
+    seen = []
+    model.denoiser.forward = lambda x, t, c, v: seen.append((x, t)) or torch.zeros_like(x)  # type: ignore[method-assign]
+    x0, valid = torch.rand(3, 12, POSE_DIMS), torch.ones(3, 12, dtype=torch.bool)
+    model.loss_terms(x0, valid, StepRandom(0, 0, 3))
+    rng = StepRandom(0, 0, 3)  # the same draws again: x_t as the loss made it
+    t = rng.randint(30)
+    x_t = model.q_sample(x0, t, rng.randn(12, POSE_DIMS))
+    scale = model.sqrt_ac[t][:, None, None] if scaling == "signal" else 1.0
+    torch.testing.assert_close(seen[0][0], scale * x_t)
+    # sampling starts at the noisiest step, where the signal-scaled input is all but zero
+    model.predict(x0, valid, sampler=SamplerConfig(method="ddim", steps=3, temperature=1.0))
+    x_first, t_first = seen[1]
+    assert int(t_first[0]) == 29
+    assert (x_first.abs().max() < 0.05) == (scaling == "signal")
 
 
 def _head_only_check(model, predict):
