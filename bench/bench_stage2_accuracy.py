@@ -215,12 +215,12 @@ def main(
     if official_runs:
         off = evaluate_stage2(corpus, [official_runs["diffusion"]], cfg, split="test")
         results.update({k: v for k, v in off.items() if not k.startswith("_")})
-    for t, n, k, label in (
+    for t, n, ddim_steps, label in (
         (0.0, 1, steps, "diffusion (DDIM mode, T=0)"),
         (1.0, samples, steps, "diffusion (T=1)"),
         (0.0, 1, 1, "diffusion (one DDIM step)"),
     ):
-        sampler = replace(opts.sampler, temperature=t, steps=k)
+        sampler = replace(opts.sampler, temperature=t, steps=ddim_steps)
         alt = replace(cfg, samples=n, options=replace(opts, sampler=sampler))
         for k, v in evaluate_stage2(corpus, [runs["diffusion"]], alt, split="test").items():
             if not k.startswith("_"):

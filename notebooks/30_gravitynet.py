@@ -230,7 +230,7 @@ P_gt = side.input.T_world_cam[main, :3, 3] - side.input.T_world_cam[main][0, :3,
 ups = {
     "GravityNet": run.model.predict_up(T_slam[:, :3, :3] @ np.asarray(R_HEAD_CAM).T, T_slam[:, :3, 3]),
     "level prior": level_prior_up(T_slam),
-    "true up": side.evaluation.rotation_offset.T @ UP,
+    "true up": side.evaluation.true_up,
 }
 
 

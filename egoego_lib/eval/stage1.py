@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from egoego_lib.conventions import HEAD, R_HEAD_CAM, UP
+from egoego_lib.conventions import HEAD, R_HEAD_CAM
 from egoego_lib.errors import UserError
 from egoego_lib.eval.fingerprint import fingerprint
 from egoego_lib.eval.metrics import evaluate_head_track
@@ -175,7 +175,7 @@ def evaluate_sequence(
     }
     if run.evaluation is not None:
         a = run.evaluation.alignment  # p_gt ~ s R p_slam + t
-        up_true = run.evaluation.rotation_offset.T @ UP  # from orientations: the fit on positions is loose
+        up_true = run.evaluation.true_up  # from orientations: the fit on positions is loose
         diag |= {
             "scale_rel_err": float(ev.scale / a.scale - 1.0),
             "gravity_err_deg": angle_deg(ev.up_slam, up_true) if ev.up_slam is not None else float("nan"),
@@ -388,7 +388,7 @@ def gravity_errors_real(
         main = res.segment == res.main_segment.index
         T = res.T_slam_cam[main]
         R_head = T[:, :3, :3] @ np.asarray(R_HEAD_CAM).T
-        up_true = run.evaluation.rotation_offset.T @ UP
+        up_true = run.evaluation.true_up
         out.append(
             {
                 "sequence": row["id"],

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from jaxtyping import Float
 
-from egoego_lib.conventions import assert_shape
+from egoego_lib.conventions import UP, assert_shape
 from egoego_lib.geometry.rotations import orthonormalize, relative_angle
 from egoego_lib.geometry.transforms import Sim3, invert_transform
 from egoego_lib.slam.trajectory import Trajectory
@@ -113,6 +113,17 @@ class SlamEvaluation:
     unlike the Sim(3)'s ``R``, which a nearly straight path leaves loose about its direction."""
     fps: float = 30.0
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def orientation_alignment(self) -> Sim3:
+        """SLAM -> ground truth up to translation, rotated by :attr:`rotation_offset` (fitted on
+        orientations) and scaled by the Sim(3)'s scale."""
+        return Sim3(self.alignment.scale, self.rotation_offset, np.zeros(3))
+
+    @property
+    def true_up(self) -> Float[Array, "3"]:
+        """The world's up in the SLAM frame, from :attr:`rotation_offset` (GravityNet's target)."""
+        return self.rotation_offset.T @ UP
 
 
 def _path(T: Array):

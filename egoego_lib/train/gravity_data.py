@@ -95,8 +95,8 @@ def slam_tracks(config: GravityDataConfig, progress: bool = False) -> list[tuple
         if len(T) < config.min_poses:
             continue
         # one rotation for both, from the orientations (the positional fit is loose about a straight path)
-        R_off, scale = run.evaluation.rotation_offset, run.evaluation.alignment.scale
-        out.append((R_off @ T[:, :3, :3] @ R_cam_head, scale * T[:, :3, 3] @ R_off.T))
+        fit = run.evaluation.orientation_alignment
+        out.append((fit.apply_rotation(T[:, :3, :3]) @ R_cam_head, fit.apply(T[:, :3, 3])))
     return out
 
 
