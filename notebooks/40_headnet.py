@@ -7,6 +7,7 @@
 #     - step_length
 #     - hybrid_tracks
 #     - t_head_over_time
+#     - fused_rotation
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: egoego,kernelspec,jupytext
@@ -46,6 +47,7 @@ from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage1 import (
     VARIANT_NAMES,
     evaluate_stage1,
+    fused_markdown,
     relations_markdown,
     table2_markdown,
     table4_markdown,
@@ -55,7 +57,7 @@ from egoego_lib.geometry.gravity import gravity_alignment
 from egoego_lib.models import num_parameters
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline import ROWS, Stage1Models, Stage1Options
-from egoego_lib.pipeline.stage1 import ROW_NAMES
+from egoego_lib.pipeline.stage1 import FUSED_ROW, ROW_NAMES, fused_angular_velocity
 from egoego_lib.synth import SynthConfig, ensure_dataset
 from egoego_lib.train import cached_run, load_run, resolve_config
 from egoego_lib.train.head_data import training_rows
@@ -76,6 +78,7 @@ split = "test"
 max_sequences = 4  # all four unseen-room test sequences of ARES-tiny (notebook 20 runs SLAM on the same set)
 gravity_mode = "first"  # GravityNet on the first 121 SLAM poses (official) or "average" (windows every 30)
 headnet_loss = "paper"  # HeadNet's training loss: "paper" (L1 terms) or "release" (squared L2 + quaternion)
+headnet_encoder = "features"  # per-pair encoder: "features" (hand-made), "cnn" (learned over the dense flow)
 quality_checks = True  # the checks of what training achieved (off in the rehearsal: runs of a few steps)
 
 # %%
@@ -83,14 +86,23 @@ out = resolve(out_dir)
 figs = Figures(out)  # shows each figure and saves it in out_dir/figures/ (PNG, + PDF for the paper's)
 out.mkdir(parents=True, exist_ok=True)
 config = resolve_config(
-    "headnet", profile, data=train_data or None, steps=train_steps, seed=seed, headnet_loss=headnet_loss
+    "headnet",
+    profile,
+    data=train_data or None,
+    steps=train_steps,
+    seed=seed,
+    headnet_loss=headnet_loss,
+    encoder=headnet_encoder,
 )
 dataset = (  # the full profile's is notebook 10's dataset_dir
     resolve(dataset_dir)
     if dataset_dir
     else ensure_dataset(resolve(motions_dir), SynthConfig(seed=seed, scenes=scenes, skip_short=True))
 )
-print(f"model: d_model {config.model.d_model}, window {config.model.window} pairs, loss {config.model.loss}")
+print(
+    f"model: d_model {config.model.d_model}, window {config.model.window} pairs, loss {config.model.loss}, "
+    f"encoder {config.model.encoder}"
+)
 print(f"features: {config.model.features}")
 
 # %% [markdown]
@@ -103,6 +115,11 @@ print(f"features: {config.model.features}")
 # downloaded here): a 16 x 16 grid of mean flow, 12 global statistics, and two least-squares rigid-motion
 # fits with the known intrinsics (an analytic estimate of the camera's rotation). Targets: the head's local
 # angular velocity (rad/s) and the camera's step length (m/frame) from the ground truth.
+#
+# With `headnet_encoder = "cnn"` the input is instead the flow field itself, pooled to 28 x 28 cells in
+# normalized image-plane units, and a small CNN (three stride-2 convolutions over the flow and two
+# coordinate channels) learns its own per-pair encoding end to end with the rest of HeadNet: the paper's
+# learned flow encoder in small. `bench/bench_stage1.py` reports both encoders side by side.
 
 # %%
 rows = training_rows(config.data)
@@ -178,13 +195,16 @@ for k, c in enumerate("xyz"):
     ax[0].plot(t, np.degrees(r0.evidence.omega[:, k]), f"C{k}--", lw=1, label=f"HeadNet {c}")
 ax[0].set(xlabel="time (s)", ylabel="deg/s", title=f"{r0.id}: head angular velocity (local frame)")
 ax[0].legend(fontsize=7, ncol=2)
-for row, style in (("slam", "C1-"), ("full", "C0-")):
+for row, style in (("slam", "C1-"), ("full", "C0-"), (FUSED_ROW, "C2--")):
     tr = r0.tracks["official"][row]
     ax[1].plot(
-        f / 30, np.degrees(relative_angle(tr.R, r0.gt_T_world_head[f, :3, :3])), style, label=ROW_NAMES[row]
+        f / 30,
+        np.degrees(relative_angle(tr.R, r0.gt_T_world_head[f, :3, :3])),
+        style,
+        label=ROW_NAMES[row].split(" (")[0],
     )
 ax[1].set(xlabel="time (s)", ylabel="deg", title="head rotation error (official protocol)")
-ax[1].legend()
+ax[1].legend(fontsize=8)
 figs.show(fig, "angular_velocity")
 
 # %% [markdown]
@@ -313,6 +333,41 @@ print({k: v for k, v in VARIANT_NAMES.items()})
 write_json_atomic(out / "stage1_metrics.json", metrics)
 
 # %% [markdown]
+# ### Beyond the paper: a fused rotation
+#
+# The full model throws SLAM's rotations away, even where SLAM tracks well (and on these renders it
+# mostly does). The fused row keeps the full model's translation and integrates, frame pair by frame pair,
+# SLAM's relative head rotation where both frames are in SLAM's main segment and its step agrees with
+# HeadNet's within 3 degrees; across a SLAM outlier frame it interpolates between SLAM's poses on either
+# side when HeadNet or SLAM's neighbouring steps vouch for them, and it takes HeadNet's angular velocity
+# elsewhere (a jump of SLAM's map, lost frames). Inside a consistent stretch it is SLAM's own rotation.
+# It is reported as its own row, never in place of the paper's full model, beside the two rotations it
+# chooses between in the same world (SLAM's: the +S+G row); the plot marks the pairs that took HeadNet's
+# step. A switch cannot undo SLAM's slow, locally consistent drift (each step agrees with HeadNet's), nor
+# know that HeadNet is the one that is wrong in a fast turn: where the fused row loses to SLAM, look for
+# those two.
+
+# %%
+display(Markdown("**Fused rotation (not in the paper)**\n\n" + fused_markdown(metrics)))
+_, from_slam = fused_angular_velocity(ev := r0.evidence)
+fig, ax = plt.subplots(figsize=(11, 3.4))
+for row, style in (("slam", "C1-"), ("full", "C0-"), (FUSED_ROW, "C2--")):
+    tr = r0.tracks["official"][row]
+    err = np.degrees(relative_angle(tr.R, r0.gt_T_world_head[tr.frames, :3, :3]))
+    ax.plot(tr.frames / 30, err, style, lw=1.3, label=ROW_NAMES[row].split(" (")[0])
+covered = ev.valid[:-1] & ev.valid[1:]
+for t_pair in np.flatnonzero(covered & ~from_slam):
+    ax.axvspan(t_pair / 30, (t_pair + 1) / 30, color="0.85", lw=0)
+ax.set(
+    xlabel="time (s)",
+    ylabel="head rotation error (deg)",
+    title=f"{r0.id} (official): grey = pairs where the fusion took HeadNet's step "
+    f"({(covered & ~from_slam).sum()} of {covered.sum()})",
+)
+ax.legend(fontsize=8)
+figs.show(fig, "fused_rotation")
+
+# %% [markdown]
 # T_head is a mean over frames; here is the per-frame head position error behind it for Table 4's rows on
 # the first test sequence (after the metric's preprocessing: each track's frame-0 x, y zeroed). Log scale:
 # the "SLAM" row, in SLAM units taken as metres, is off by metres. "+S+G" and the full model share their
@@ -425,6 +480,10 @@ display(
 #   HeadNet retrained (about a minute) with the release's loss, squared L2 and a quaternion loss, instead
 #   of the paper's L1 terms. Squared errors weigh the rare fast turns more: watch the angular-velocity
 #   error of section 3 and the full model's O_head.
+# * `papermill notebooks/40_headnet.ipynb outputs/try/40_headnet_cnn.ipynb -p headnet_encoder cnn -p out_dir outputs/try/40_cnn`:
+#   HeadNet with the learned CNN encoder over the dense flow field instead of the hand-made features
+#   (a few minutes of training). Compare the angular-velocity and scale errors of section 3 and the full
+#   model's rows; `bench/bench_stage1.py` prints both encoders side by side.
 # * `papermill notebooks/40_headnet.ipynb outputs/try/40_headnet_steps.ipynb -p train_steps 200 -p out_dir outputs/try/40_steps`:
 #   a sixth of the training (about 10 s). The angular-velocity errors of section 3 grow, and with them,
 #   a little, the full model's O_head (errors in ω accumulate along the integration); "+S" does not
@@ -451,6 +510,8 @@ record_figures(
     test_sequences=len(results),
     table4={v: {r: {m: round(x, 4) for m, x in ours[v][r].items()} for r in ROWS} for v in ours},
     relations={v: {k: bool(x["holds"]) for k, x in rs.items()} for v, rs in metrics["_relations"].items()},
+    fused_o_head={v: round(metrics[f"{v}/{FUSED_ROW}"]["O_head"], 4) for v in ours},
+    headnet_encoder=models.head.config.encoder,
     omega_err_deg_s=round(d["omega_err_deg_s"], 2),
     abs_scale_rel_err=round(d["abs_scale_rel_err"], 4),
     gravity_err_deg=round(d["gravity_err_deg"], 2),

@@ -33,12 +33,14 @@ from egoego_lib.geometry.rotations import orthonormalize
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import (
+    FUSED_ROW,
     ROW_NAMES,
     ROWS,
     Stage1Evidence,
     Stage1Models,
     Stage1Options,
     angle_deg,
+    fused_angular_velocity,
     gather_evidence,
     hybrid_tracks,
     level_prior_up,
@@ -172,6 +174,7 @@ def evaluate_sequence(
         "step_err_mm": float(1000 * np.abs(ev.step - step).mean()),
         "step_gt_mm": float(1000 * step.mean()),
         "mean_step_rel_err": float(ev.step.mean() / max(step.mean(), 1e-9) - 1.0),
+        "fused_slam_share": float(fused_angular_velocity(ev)[1][ev.valid[:-1] & ev.valid[1:]].mean()),
     }
     if run.evaluation is not None:
         a = run.evaluation.alignment  # p_gt ~ s R p_slam + t
@@ -217,6 +220,7 @@ def evaluate_stage1(
     }
     out["_per_sequence"] = {r.id: {**r.metrics, "_diagnostics": r.diagnostics} for r in results}
     out["_relations"] = relations(out)
+    out["_beyond"] = fused_relations(out)
     out["_meta"] = {
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
@@ -269,6 +273,48 @@ def relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
             },
         }
     return out
+
+
+def fused_relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """Beyond the paper, per variant: the fused rotation at least as good on O_head as the better of SLAM's
+    rotation and HeadNet's (the full model's), all three in the same world: SLAM's is the ``slam+S+G`` row
+    (in ``official`` the same rotations as ``slam``; in ``gt_free`` the ``slam`` row sits on the level
+    prior's gravity instead of GravityNet's, which would compare gravity estimates, not rotations)."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for v in VARIANTS:
+        if f"{v}/{FUSED_ROW}" not in metrics:
+            continue
+        best = min(metrics[f"{v}/slam+S+G"]["O_head"], metrics[f"{v}/full"]["O_head"])
+        fused = metrics[f"{v}/{FUSED_ROW}"]["O_head"]
+        out[v] = {
+            "O_head(fused) <= min(O_head(SLAM+S+G), O_head(full))": {
+                "holds": fused <= best,
+                "lhs": fused,
+                "rhs": best,
+            }
+        }
+    return out
+
+
+def fused_markdown(metrics: dict[str, Any], variants: tuple[str, ...] = VARIANTS) -> str:
+    """The fused-rotation row (not in the paper) beside the two rotations it chooses between, in its world
+    (SLAM's: the ``slam+S+G`` row, see :func:`fused_relations`)."""
+    share = metrics.get("_diagnostics", {}).get("fused_slam_share", float("nan"))
+    rows = [
+        (
+            v,
+            metrics[f"{v}/slam+S+G"]["O_head"],
+            metrics[f"{v}/full"]["O_head"],
+            metrics[f"{v}/{FUSED_ROW}"]["O_head"],
+            metrics[f"{v}/{FUSED_ROW}"]["T_head"],
+        )
+        for v in variants
+        if f"{v}/{FUSED_ROW}" in metrics
+    ]
+    table = markdown_table(
+        ("protocol", "SLAM (+S+G) O_head", "HeadNet (full) O_head", "fused O_head", "fused T_head mm"), rows
+    )
+    return table + f"\n\nframe pairs whose rotation is SLAM's (mean over sequences): {share:.1%}"
 
 
 def table4_markdown(metrics: dict[str, Any], variants: tuple[str, ...] = VARIANTS) -> str:

@@ -18,11 +18,19 @@ form. So the features are hand-made and cheap, and HeadNet (a transformer over 6
 
 The features depend on the intrinsics only through (3); (1)-(2) are in image widths, so a video with a
 very different field of view than the training data (ARES: 90 degrees) is out of distribution.
+
+4. optionally (``dense`` > 0), the **flow field itself** for a learned encoder (issue 19 item 4; HeadNet's
+   ``encoder="cnn"``, the paper's RAFT -> ResNet-18 path in small): the flow pooled to ``dense x dense``
+   cells in normalized image-plane units (pixels / focal length, so the same head rotation gives the same
+   field whatever the resolution), followed by the cells' normalized centre coordinates
+   ``(u - cx) / fx`` (``dense``) and ``(v - cy) / fy`` (``dense``), from which the encoder builds
+   coordinate channels: the rotational flow is a fixed function of them, so the CNN can be
+   intrinsics-aware without seeing ``K`` (:func:`dense_flow_field`, :func:`split_dense`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from jaxtyping import Float, UInt8
@@ -48,11 +56,32 @@ class FlowFeatureConfig:
     """Append the two least-squares rigid-motion fits (9 numbers, radians per frame)."""
     fit_step: int = 2
     """Use every n-th pixel (in x and y) for the rigid fits."""
+    dense: int = 0
+    """Append the flow field pooled to dense x dense cells (and the cells' coordinates) for a learned
+    encoder; 0 = none (the hand-made features only)."""
+
+    @property
+    def handmade_dim(self) -> int:
+        """Dims of the hand-made part (flow summary and rigid fits), which comes first."""
+        return 2 * self.grid * self.grid + len(STAT_NAMES) + (9 if self.rigid_fit else 0)
+
+    @property
+    def dense_dim(self) -> int:
+        """Dims of the dense part: 2 flow channels of dense x dense cells, then 2 x dense coordinates."""
+        return 2 * self.dense * self.dense + 2 * self.dense
 
     @property
     def dim(self) -> int:
         """Feature dims per frame pair."""
-        return 2 * self.grid * self.grid + len(STAT_NAMES) + (9 if self.rigid_fit else 0)
+        return self.handmade_dim + self.dense_dim
+
+    def cache_dict(self) -> dict[str, object]:
+        """The fields that define the features, for cache keys: ``dense`` only when on, so the caches of
+        features made before it existed stay valid (the values are the same)."""
+        d = asdict(self)
+        if not self.dense:
+            del d["dense"]
+        return d
 
 
 def _resize(frames: Array, K: Array, size: int) -> tuple[Array, Array]:
@@ -97,6 +126,56 @@ def rigid_motion_fit(
     return np.concatenate([w_only, joint], axis=1)
 
 
+def dense_flow_field(
+    flow: Float[Array, "N H W 2"], K: Float[Array, "3 3"], cells: int
+) -> Float[Array, "N D"]:
+    """(N, 2 cells^2 + 2 cells) float32: the flow's cell means on a ``cells x cells`` grid in normalized
+    image-plane units (u / fx, v / fy; channel-major: all u cells row by row, then all v cells), then the
+    cells' normalized centre coordinates along x (cells) and along y (cells). NaN pixels are skipped; a
+    cell without a finite pixel is 0. Frames smaller than ``cells`` pixels are refused."""
+    flow = np.asarray(flow, dtype=np.float64)
+    N, H, W = flow.shape[:3]
+    if cells < 1 or H < cells or W < cells:
+        raise ValueError(
+            f"a {cells} x {cells} dense flow field needs frames of at least that size, got {H} x {W}"
+        )
+    ys = np.linspace(0, H, cells + 1).round().astype(int)
+    xs = np.linspace(0, W, cells + 1).round().astype(int)
+    finite = np.isfinite(flow).all(-1)
+    f = np.where(finite[..., None], flow, 0.0)
+    # cell sums through a summed-area table: exact cell means for any H, W (cells of unequal size)
+    S = np.zeros((N, H + 1, W + 1, 3))
+    S[:, 1:, 1:, :2] = f.cumsum(1).cumsum(2)
+    S[:, 1:, 1:, 2] = finite.cumsum(1).cumsum(2)
+    box = S[:, ys[1:]][:, :, xs[1:]] - S[:, ys[:-1]][:, :, xs[1:]] - S[:, ys[1:]][:, :, xs[:-1]]
+    box = box + S[:, ys[:-1]][:, :, xs[:-1]]
+    mean = box[..., :2] / np.maximum(box[..., 2:], 1.0)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    field = np.stack([mean[..., 0] / fx, mean[..., 1] / fy], axis=1).reshape(N, -1)
+    u = ((xs[:-1] + xs[1:]) / 2 - 0.5 - cx) / fx
+    v = ((ys[:-1] + ys[1:]) / 2 - 0.5 - cy) / fy
+    coords = np.broadcast_to(np.concatenate([u, v]), (N, 2 * cells))
+    out = np.concatenate([field, coords], axis=1).astype(np.float32)
+    assert out.shape == (N, 2 * cells * cells + 2 * cells)
+    return out
+
+
+def split_dense(
+    features: Float[Array, "... D"], config: FlowFeatureConfig
+) -> tuple[Float[Array, "... C C 2"], Float[Array, "... C"], Float[Array, "... C"]]:
+    """The dense part of feature vectors (numpy or torch) as (flow field ``[..., row, col, (u, v)]``,
+    x coordinates of the columns, y coordinates of the rows)."""
+    c, h = config.dense, config.handmade_dim
+    if not c:
+        raise ValueError("these features have no dense flow field (FlowFeatureConfig.dense = 0)")
+    lead = features.shape[:-1]
+    field = features[..., h : h + 2 * c * c].reshape(*lead, 2, c, c)
+    field = np.moveaxis(field, -3, -1) if isinstance(field, np.ndarray) else field.movedim(-3, -1)
+    xs = features[..., h + 2 * c * c : h + 2 * c * c + c]
+    ys = features[..., h + 2 * c * c + c : h + 2 * c * c + 2 * c]
+    return field, xs, ys
+
+
 def flow_features(
     frames: UInt8[Array, "T H W 3"],
     K: Float[Array, "3 3"],
@@ -128,6 +207,8 @@ def flow_features(
             parts = [summarize_flow(flow, c.grid).vectors()]
             if c.rigid_fit:
                 parts.append(rigid_motion_fit(flow, K2, c.fit_step).astype(np.float32))
+            if c.dense:
+                parts.append(dense_flow_field(flow, K2, c.dense))
             out[a:b] = np.concatenate(parts, axis=1)
             bar.update(b - a)
     assert out.shape == (len(frames) - 1, c.dim)

@@ -4,8 +4,9 @@
 
 Input: ``window`` (official 60) consecutive per-pair flow features (:mod:`egoego_lib.models.flow_encoder`;
 the release: 512-d ResNet-18 features of RAFT flow), standardised by training statistics stored in the
-model, a Linear to ``d_model`` plus sinusoidal positions, the release's full-attention stack (2 layers, 4
-heads, d_k 256, d_model 256), two ReLU MLP heads (official [1024, 512, 256]):
+model, encoded per pair to ``d_model`` (``encoder``, below) plus sinusoidal positions, the release's
+full-attention stack (2 layers, 4 heads, d_k 256, d_model 256), two ReLU MLP heads (official [1024, 512,
+256]):
 
 * ``omega`` (3): the head's angular velocity in its own (local) frame, rad/s, pair t = frame t -> t + 1,
   so ``R_{t+1} = R_t exp(omega_t dt)``, dt = 1/30 s (official ``va2rot``, written in the local frame);
@@ -20,13 +21,19 @@ Loss (``loss``): ``paper`` = L1 distance + L1 angular velocity + ``|R_pred R_gt^
 integrated rotations (paper Sec. 3.1); ``release`` = squared L2 + squared L2 + quaternion loss
 ``sum((|q_gt* q_pred| - [1, 0, 0, 0])^2)`` (official code). All terms are averaged per frame pair, weights 1.
 
+Per-pair encoders (``encoder``; issue 19 item 4): ``features`` (default) a Linear over the hand-made
+features; ``cnn`` a small CNN trained end to end over the dense flow field (``features.dense`` cells per
+side, normalized image-plane units, plus two coordinate channels, :class:`FlowCNN`): the paper's learned
+flow encoder (RAFT -> ResNet-18) in small, without the hand-made features; ``cnn+features`` the sum of
+both encodings.
+
 Buffers set from the training data (saved with the weights): feature mean / std, and ``height_prior``, the
 median first-frame head height of the training sequences (the GT-free pipeline's initial height).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -37,10 +44,13 @@ from torch import Tensor, nn
 from egoego_lib.conventions import FPS, R_HEAD_CAM
 from egoego_lib.geometry.torch_rotations import axis_angle_to_quat, quat_multiply, quat_to_matrix
 from egoego_lib.models.common import StepRandom, sinusoidal_embedding
-from egoego_lib.models.flow_encoder import FlowFeatureConfig
+from egoego_lib.models.flow_encoder import FlowFeatureConfig, split_dense
 from egoego_lib.models.transformer import SelfAttentionStack
 
 Preset = Literal["paper", "tiny"]
+Encoder = Literal["features", "cnn", "cnn+features"]
+DENSE_CELLS = 28
+"""Cells per side of the dense flow field the CNN encoders get by default (4 x 4 pixels of the 112-px flow)."""
 
 
 @dataclass(frozen=True)
@@ -80,12 +90,34 @@ class HeadNetConfig:
     inference: Literal["blocks", "overlap"] = "overlap"
     """Long inputs: non-overlapping windows (official) or windows every window/2 pairs with the
     predictions of overlapping windows averaged (not in the release)."""
+    encoder: Encoder = "features"
+    """Per-pair encoder (module docstring): ``features`` (hand-made, Linear), ``cnn`` (learned over the dense
+    flow field; needs ``features.dense``), ``cnn+features`` (both, summed)."""
+    cnn_channels: tuple[int, ...] = (32, 64, 64)
+    """Channels of the CNN encoder's stride-2 3x3 convolutions."""
+
+    def __post_init__(self) -> None:
+        if self.encoder not in ("features", "cnn", "cnn+features"):
+            raise ValueError(f"HeadNet encoder must be features, cnn or cnn+features, got {self.encoder!r}")
+        if self.encoder != "features" and not self.features.dense:
+            raise ValueError(
+                f"HeadNet encoder {self.encoder!r} needs features with a dense flow field (dense > 0)"
+            )
+        if self.residual and not self.features.rigid_fit:
+            raise ValueError("residual HeadNet needs features with rigid_fit=True")
 
     @classmethod
-    def preset(cls, name: Preset) -> HeadNetConfig:
-        if name == "paper":
-            return cls()
-        return cls(d_k=32, d_model=128, d_ff=256, dropout=0.0, mlp=(256, 128))
+    def preset(cls, name: Preset, encoder: Encoder = "features") -> HeadNetConfig:
+        """The ``paper`` or ``tiny`` sizes, with the given per-pair encoder (:func:`headnet_with_encoder`)."""
+        base = cls() if name == "paper" else cls(d_k=32, d_model=128, d_ff=256, dropout=0.0, mlp=(256, 128))
+        return headnet_with_encoder(base, encoder)
+
+
+def headnet_with_encoder(config: HeadNetConfig, encoder: Encoder) -> HeadNetConfig:
+    """``config`` with another per-pair encoder: a CNN one adds the dense flow field (:data:`DENSE_CELLS`
+    per side) to the features, ``features`` removes it."""
+    dense = 0 if encoder == "features" else (config.features.dense or DENSE_CELLS)
+    return replace(config, encoder=encoder, features=replace(config.features, dense=dense))
 
 
 def integrate_rotations(
@@ -131,6 +163,33 @@ def _mlp(width: int, hidden: tuple[int, ...], out: int) -> nn.Sequential:
     return nn.Sequential(*layers, nn.Linear(width, out))
 
 
+class FlowCNN(nn.Module):
+    """Encoder of a dense flow field (``cells x cells`` x (u, v), standardised) and the cells' normalized
+    coordinates: stride-2 3x3 convolutions with ReLU over 4 channels (u, v, x, y), flattened (where a flow
+    is in the image tells rotation from translation), a Linear to ``d_model``."""
+
+    def __init__(self, cells: int, channels: tuple[int, ...], d_model: int) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        c_in, side = 4, cells
+        for c_out in channels:
+            layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.ReLU()]
+            c_in, side = c_out, (side + 1) // 2
+        self.conv = nn.Sequential(*layers)
+        self.out = nn.Linear(c_in * side * side, d_model)
+        self.cells = cells
+
+    def forward(
+        self, field: Float[Tensor, "M C C 2"], xs: Float[Tensor, "M C"], ys: Float[Tensor, "M C"]
+    ) -> Float[Tensor, "M D"]:
+        M, C = xs.shape
+        assert C == self.cells and field.shape == (M, C, C, 2), (field.shape, xs.shape)
+        grid_x = xs[:, None, None, :].expand(M, 1, C, C)
+        grid_y = ys[:, None, :, None].expand(M, 1, C, C)
+        x = torch.cat([field.movedim(-1, 1), grid_x, grid_y], dim=1)
+        return self.out(self.conv(x).flatten(1))
+
+
 class HeadNet(nn.Module):
     positions: Tensor
     feat_mean: Tensor
@@ -144,7 +203,10 @@ class HeadNet(nn.Module):
         self.register_buffer("feat_mean", torch.zeros(D))
         self.register_buffer("feat_std", torch.ones(D))
         self.register_buffer("height_prior", torch.tensor(1.5))
-        self.input = nn.Linear(D, c.d_model)
+        if c.encoder != "cnn":
+            self.input = nn.Linear(D if c.encoder == "features" else c.features.handmade_dim, c.d_model)
+        if c.encoder != "features":
+            self.cnn = FlowCNN(c.features.dense, c.cnn_channels, c.d_model)
         self.register_buffer(
             "positions", sinusoidal_embedding(torch.arange(c.window + 2), c.d_model), persistent=False
         )
@@ -155,8 +217,19 @@ class HeadNet(nn.Module):
     def set_statistics(self, features: Float[np.ndarray, "M D"], height_prior: float) -> None:
         """Store the feature standardisation and the height prior (call once, before training)."""
         f = np.asarray(features, dtype=np.float64)
-        self.feat_mean.copy_(torch.from_numpy(f.mean(0)).float())
-        self.feat_std.copy_(torch.from_numpy(np.maximum(f.std(0), 1e-6)).float())
+        mean, std = f.mean(0), np.maximum(f.std(0), 1e-6)
+        fc = self.config.features
+        if (
+            fc.dense
+        ):  # the dense field: one scale per flow channel (no per-cell centring), coordinates as they are
+            h, n = fc.handmade_dim, fc.dense * fc.dense
+            mean[h:] = 0.0
+            std[h:] = 1.0
+            for ch in range(2):
+                cells = f[:, h + ch * n : h + (ch + 1) * n]
+                std[h + ch * n : h + (ch + 1) * n] = max(float(np.sqrt(np.mean(cells**2))), 1e-6)
+        self.feat_mean.copy_(torch.from_numpy(mean).float())
+        self.feat_std.copy_(torch.from_numpy(std).float())
         self.height_prior.fill_(float(height_prior))
 
     def forward(
@@ -169,13 +242,27 @@ class HeadNet(nn.Module):
                 f"HeadNet takes up to {self.config.window} pairs of {self.config.features.dim}-d features, "
                 f"got {N} x {D}"
             )
-        x = (features - self.feat_mean) / self.feat_std
-        h = self.stack(self.input(x * valid[..., None]) + self.positions[1 : N + 1].to(x.dtype), valid)
+        h = self.stack(self.encode(features, valid) + self.positions[1 : N + 1].to(features.dtype), valid)
         omega, step = self.omega_head(h), self.step_head(h)[..., 0]
         if self.config.residual:
             omega = omega + self.analytic_omega(features)
         assert omega.shape == (B, N, 3) and step.shape == (B, N)
         return omega, step
+
+    def encode(self, features: Float[Tensor, "B N D"], valid: Bool[Tensor, "B N"]) -> Float[Tensor, "B N E"]:
+        """Per-pair tokens (``d_model``) from raw features, zero on invalid pairs (``encoder``)."""
+        c = self.config
+        B, N, _ = features.shape
+        x = (features - self.feat_mean) / self.feat_std * valid[..., None]
+        tokens = features.new_zeros(B, N, c.d_model)
+        if c.encoder == "features":
+            tokens = self.input(x)
+        elif c.encoder == "cnn+features":
+            tokens = self.input(x[..., : c.features.handmade_dim])
+        if c.encoder != "features":
+            field, xs, ys = split_dense(x.reshape(B * N, -1), c.features)
+            tokens = tokens + self.cnn(field, xs, ys).reshape(B, N, c.d_model) * valid[..., None]
+        return tokens
 
     def analytic_omega(self, features: Float[Tensor, "B N D"]) -> Float[Tensor, "B N 3"]:
         """The features' least-squares rotation fit (camera frame, rad per frame) as the head's local
@@ -183,7 +270,7 @@ class HeadNet(nn.Module):
         c = self.config.features
         if not c.rigid_fit:
             raise ValueError("residual HeadNet needs features with rigid_fit=True")
-        start = c.dim - 9
+        start = c.handmade_dim - 9
         R = torch.as_tensor(R_HEAD_CAM, dtype=features.dtype, device=features.device)
         return features[..., start : start + 3] @ R.T * float(FPS)
 

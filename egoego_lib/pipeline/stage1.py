@@ -15,6 +15,14 @@ The hybrid track (:func:`hybrid_tracks`), Table 4's rows:
 * ``slam+S+G``: rescaled, and gravity from GravityNet;
 * ``full``: ``slam+S+G``'s translation, HeadNet's rotations (integrated angular velocity).
 
+Beyond the paper, never in place of its rows (:data:`FUSED_ROW`, issue 19 item 4): ``fused`` has
+``full``'s translation and a rotation integrated from the same start as ``full``'s, frame pair by frame
+pair, from SLAM's relative head rotation where SLAM's tracking is consistent (both frames in its main
+segment and its rotation step within :data:`FUSION_TOLERANCE_DEG` of HeadNet's), across SLAM's outlier
+frames from SLAM's poses on either side when those agree with HeadNet, and from HeadNet's angular
+velocity elsewhere (a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one
+consistent stretch the product of SLAM's steps is SLAM's own rotation, so ``fused`` equals SLAM there.
+
 Two protocols (every table says which):
 
 * ``official`` (what the release does at test time, section 11 of the reference): the ``slam`` and
@@ -45,6 +53,7 @@ and says so in a warning.
 
 from __future__ import annotations
 
+import itertools
 import sys
 import warnings
 from dataclasses import dataclass, replace
@@ -75,7 +84,19 @@ Array = np.ndarray
 Protocol = Literal["official", "gt_free"]
 ROWS: tuple[str, ...] = ("slam", "slam+S", "slam+S+G", "full")
 """Table 4's rows, in order."""
-ROW_NAMES: dict[str, str] = {"slam": "SLAM", "slam+S": "SLAM+S", "slam+S+G": "SLAM+S+G", "full": "Full model"}
+ROW_NAMES: dict[str, str] = {
+    "slam": "SLAM",
+    "slam+S": "SLAM+S",
+    "slam+S+G": "SLAM+S+G",
+    "full": "Full model",
+    "fused": "Fused rotation (SLAM where consistent, else HeadNet; not in the paper)",
+}
+FUSED_ROW = "fused"
+"""The row beyond the paper (module docstring); :func:`hybrid_tracks` returns it beside :data:`ROWS`."""
+FUSION_TOLERANCE_DEG = 3.0
+"""Largest angle (degrees per frame pair) between SLAM's and HeadNet's rotation steps for which the fused
+rotation takes SLAM's: 90 deg/s, three times HeadNet's mean angular-velocity error on ARES-tiny (about
+30 deg/s), far below a relocalization jump."""
 HEAD_FORWARD = np.array([0.0, 0.0, 1.0])
 """The head's forward axis in its rest frame (SMPL: +z)."""
 FACING = np.array([0.0, -1.0, 0.0])
@@ -218,13 +239,75 @@ def _gt_free_world(up: Array, R_slam_head0: Array) -> Array:
     return facing_yaw(R_g @ R_slam_head0) @ R_g
 
 
+def fused_angular_velocity(
+    ev: Stage1Evidence, tolerance_deg: float = FUSION_TOLERANCE_DEG
+) -> tuple[Float[Array, "N 3"], Array]:
+    """(local head angular velocity per frame pair, rad/s; (N,) bool: the pair's rotation is SLAM's).
+
+    A pair is *consistent* when both frames have a SLAM pose and SLAM's relative head rotation
+    ``R_t^T R_{t+1}`` is within ``tolerance_deg`` of HeadNet's step ``exp(omega_t dt)``; a frame is *good*
+    when it has a SLAM pose and a consistent pair on either side. Consistent pairs take SLAM's step. A run
+    of other pairs between two good frames ``a < b`` is a gap: if SLAM's rotation across it,
+    ``R_a^T R_b``, agrees with HeadNet's integrated over the gap (within ``tolerance_deg``), SLAM's pose at
+    ``a`` and ``b`` stand and the frames between are one constant angular velocity from one to the other
+    (a SLAM outlier frame, jitter: SLAM's own rotations stay drift-free); so they do if it agrees with
+    SLAM's consistent steps next to the gap continued at constant angular velocity across it (HeadNet
+    may be the one that is off, in fast turns); otherwise (SLAM's map jumped, or it lost frames) the gap
+    takes HeadNet's steps, and the next stretch continues from where they end.
+    Gaps before the first and after the last good frame take HeadNet's steps."""
+    from egoego_lib.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, relative_angle
+
+    if not tolerance_deg > 0:
+        raise ValueError(f"the fusion tolerance must be > 0 degrees, got {tolerance_deg}")
+    N = ev.num_frames - 1
+    pairs = ev.valid[:-1] & ev.valid[1:]
+    omega = np.array(ev.omega, dtype=np.float64)
+    use = np.zeros(N, dtype=bool)
+    if not pairs.any():
+        return omega, use
+    R = orthonormalize(np.where(ev.valid[:, None, None], ev.R_slam_head, np.eye(3)))
+    step_slam = np.einsum("tji,tjk->tik", R[:-1], R[1:])  # R_t^T R_{t+1}: the head-local step
+    step_net = axis_angle_to_matrix(omega / ev.fps)
+    ok = pairs & (np.degrees(relative_angle(step_slam, step_net)) <= tolerance_deg)
+    omega[ok] = matrix_to_axis_angle(step_slam[ok]) * ev.fps
+    use[ok] = True
+    good = np.zeros(N + 1, dtype=bool)
+    good[:-1] |= ok
+    good[1:] |= ok
+    good &= ev.valid
+    frames = np.flatnonzero(good)
+    for a, b in itertools.pairwise(frames):
+        if b - a < 2 and ok[a]:
+            continue  # a consistent pair
+        across = R[a].T @ R[b]
+        net = np.eye(3)
+        for t in range(a, b):
+            net = net @ step_net[t]
+        # SLAM's own neighbouring steps, at constant angular velocity over the gap (head motion is smooth)
+        side = [matrix_to_axis_angle(step_slam[t]) for t in (a - 1, b) if 0 <= t < N and ok[t]]
+        smooth = axis_angle_to_matrix(np.mean(side, axis=0) * (b - a)) if side else None
+        agrees = np.degrees(relative_angle(across, net)) <= tolerance_deg or (
+            smooth is not None and np.degrees(relative_angle(across, smooth)) <= tolerance_deg
+        )
+        if agrees:
+            omega[a:b] = matrix_to_axis_angle(across) * ev.fps / (b - a)
+            use[a:b] = True
+    assert omega.shape == (N, 3) and use.shape == (N,)
+    return omega, use
+
+
 def hybrid_tracks(
-    ev: Stage1Evidence, protocol: Protocol, gt_T_world_head: Float[Array, "T 4 4"] | None = None
+    ev: Stage1Evidence,
+    protocol: Protocol,
+    gt_T_world_head: Float[Array, "T 4 4"] | None = None,
+    fusion_tolerance_deg: float = FUSION_TOLERANCE_DEG,
 ) -> dict[str, HeadTrack]:
-    """Table 4's rows (:data:`ROWS`) as head tracks on the SLAM-covered frames (module docstring).
+    """Table 4's rows (:data:`ROWS`) and the :data:`FUSED_ROW` as head tracks on the SLAM-covered frames
+    (module docstring).
 
     ``official`` needs ``gt_T_world_head`` (the ground-truth head poses, T x 4 x 4); ``gt_free`` ignores it.
     """
+    omega_fused = fused_angular_velocity(ev, fusion_tolerance_deg)[0]
     frames = np.flatnonzero(ev.valid)
     if len(frames) < 2:
         raise SlamError("SLAM gave fewer than 2 poses: no hybrid track (see estimate_head's fallback)")
@@ -253,8 +336,9 @@ def hybrid_tracks(
             Rz = yaw_rotation(yaw)
         P = P @ Rz.T + gt[0, :3, 3]
         out["slam+S+G"] = HeadTrack(P, R_slam_rows, frames)
-        R_full = _integrate_from(np.asarray(gt_T_world_head)[0, :3, :3], 0, ev.omega, ev.fps)  # GT frame 0
-        out["full"] = HeadTrack(P, R_full[frames], frames)
+        R0 = np.asarray(gt_T_world_head)[0, :3, :3]  # GT frame 0
+        out["full"] = HeadTrack(P, _integrate_from(R0, 0, ev.omega, ev.fps)[frames], frames)
+        out[FUSED_ROW] = HeadTrack(P, _integrate_from(R0, 0, omega_fused, ev.fps)[frames], frames)
         return out
     if protocol != "gt_free":
         raise ValueError(f"protocol must be 'official' or 'gt_free', got {protocol!r}")
@@ -268,8 +352,9 @@ def hybrid_tracks(
         P = (T[:, :3, 3] - T[0, :3, 3]) @ W.T + start
         out[row] = HeadTrack(P, np.einsum("ij,tjk->tik", W, R_head), frames)
     W = _gt_free_world(up, R_head[0])
-    R_full = _integrate_from(W @ R_head[0], f0, ev.omega, ev.fps)
-    out["full"] = HeadTrack(out["slam+S+G"].p, R_full[frames], frames)
+    P = out["slam+S+G"].p
+    out["full"] = HeadTrack(P, _integrate_from(W @ R_head[0], f0, ev.omega, ev.fps)[frames], frames)
+    out[FUSED_ROW] = HeadTrack(P, _integrate_from(W @ R_head[0], f0, omega_fused, ev.fps)[frames], frames)
     return out
 
 
@@ -661,6 +746,8 @@ def angle_deg(a: Array, b: Array) -> float:
 
 __all__ = [
     "FACING",
+    "FUSED_ROW",
+    "FUSION_TOLERANCE_DEG",
     "ROWS",
     "ROW_NAMES",
     "HeadEstimate",
@@ -674,6 +761,7 @@ __all__ = [
     "default_models",
     "estimate_head",
     "facing_yaw",
+    "fused_angular_velocity",
     "gather_evidence",
     "head_command",
     "hybrid_tracks",

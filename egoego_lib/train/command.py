@@ -13,6 +13,7 @@ from egoego_lib.atomic import dumps_strict
 from egoego_lib.errors import UserError, check_writable_dir
 from egoego_lib.models import ModelKind, model_preset
 from egoego_lib.models.configs import stage2_velocity_weight
+from egoego_lib.models.headnet import headnet_with_encoder
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.train.checkpoint import LAST, read_checkpoint
 from egoego_lib.train.config import (
@@ -46,6 +47,7 @@ def resolve_config(
     representation: Literal["official", "head_relative"] | None = None,
     headnet_loss: Literal["paper", "release"] | None = None,
     pool: int | None = None,
+    encoder: Literal["features", "cnn", "cnn+features"] | None = None,
 ) -> TrainConfig:
     """The profile's config with the given overrides (``None`` = keep the profile's value).
 
@@ -53,8 +55,13 @@ def resolve_config(
     profile's datasets); ``holdout``: clip names (stage 2, GravityNet) or sequence ids (HeadNet);
     ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet); ``headnet_loss``:
     HeadNet's loss (the paper's L1 terms or the release's squared L2 + quaternion); ``pool``: GravityNet's
-    precomputed simulated-SLAM tracks (the full profile's 65,536 take about 1.5 minutes to make on 2 cores)."""
+    precomputed simulated-SLAM tracks (the full profile's 65,536 take about 1.5 minutes to make on 2 cores);
+    ``encoder``: HeadNet's per-pair encoder (hand-made features or a CNN over the dense flow field)."""
     cfg = default_config(model, profile)
+    if encoder is not None:
+        if model != "headnet":
+            raise ValueError(f"--encoder applies to HeadNet, not {model}")
+        cfg = replace(cfg, model=headnet_with_encoder(cfg.model, encoder))  # type: ignore[arg-type]
     d = cfg.data
     if headnet_loss is not None:
         if model != "headnet":
@@ -120,6 +127,7 @@ def train_command(
     seed: int | None = None,
     representation: Literal["official", "head_relative"] | None = None,
     pool: int | None = None,
+    encoder: Literal["features", "cnn", "cnn+features"] | None = None,
     progress: bool = True,
 ) -> int:
     """Train a model with the one training loop: a stage-2 model (EgoEgo diffusion or a baseline, head to
@@ -148,6 +156,9 @@ def train_command(
         representation: Stage-2 models: head_relative (every profile's default) or official (the release's
             windows, min-max, no frame-difference loss).
         pool: GravityNet: simulated-SLAM tracks made before training (profile default: tiny 2048, full 65536).
+        encoder: HeadNet: per-pair encoder, features (hand-made flow features, the default), cnn (a CNN
+            trained end to end over the dense flow field, the paper's learned encoder in small) or
+            cnn+features (both).
         progress: Show a progress bar.
     """
     try:
@@ -164,6 +175,7 @@ def train_command(
             seed,
             representation,
             pool=pool,
+            encoder=encoder,
         )
     except ValueError as e:  # the options themselves (e.g. --steps 0, --stride for GravityNet)
         raise UserError(f"options: {e}", "fix the option (see egoego train --help)") from None

@@ -163,3 +163,73 @@ def test_paper_preset_has_the_official_sizes():
         (1024, 512, 256),
         10.0,
     )
+
+
+def test_dense_flow_field_is_the_cell_mean_in_normalized_units():
+    from egoego_lib.models.flow_encoder import dense_flow_field, split_dense
+
+    rng = np.random.default_rng(3)
+    flow = rng.normal(size=(2, 12, 18, 2))
+    flow[0, 0, 0] = np.nan  # skipped, not propagated
+    f = dense_flow_field(flow, K, 3)
+    assert f.shape == (2, 2 * 9 + 6) and np.isfinite(f).all()
+    cfg = FlowFeatureConfig(size=0, grid=4, dense=3)
+    feats = np.concatenate([np.zeros((2, cfg.handmade_dim), np.float32), f], axis=1)
+    assert feats.shape[1] == cfg.dim
+    field, xs, ys = split_dense(feats, cfg)
+    # cell (row 1, col 2) covers rows 4-7, columns 12-17; u / fx, v / fy
+    want = flow[1, 4:8, 12:18].reshape(-1, 2).mean(0) / [K[0, 0], K[1, 1]]
+    np.testing.assert_allclose(field[1, 1, 2], want, rtol=1e-5)
+    np.testing.assert_allclose(
+        field[0, 0, 0], np.nanmean(flow[0, :4, :6].reshape(-1, 2), 0) / 56.0, rtol=1e-5
+    )
+    np.testing.assert_allclose(xs[0], (np.array([2.5, 8.5, 14.5]) - K[0, 2]) / K[0, 0], rtol=1e-6)
+    np.testing.assert_allclose(ys[0], (np.array([1.5, 5.5, 9.5]) - K[1, 2]) / K[1, 1], rtol=1e-6)
+    tf, tx, _ = split_dense(torch.from_numpy(feats), cfg)  # torch and numpy split alike
+    np.testing.assert_allclose(tf.numpy(), field) and np.testing.assert_allclose(tx.numpy(), xs)
+    with pytest.raises(ValueError, match="at least that size"):
+        dense_flow_field(flow, K, 13)
+    with pytest.raises(ValueError, match="no dense flow field"):
+        split_dense(feats, FlowFeatureConfig(size=0, grid=4))
+    # caches of the hand-made features keep their key; the dense ones get another
+    from egoego_lib.train.head_data import feature_key
+
+    assert "dense" not in FlowFeatureConfig().cache_dict()
+    assert feature_key(FlowFeatureConfig(dense=28)) != feature_key(FlowFeatureConfig())
+
+
+@pytest.mark.parametrize("encoder", ["cnn", "cnn+features"])
+def test_cnn_encoder_learns_a_rotation_from_the_dense_field(encoder):
+    """The CNN sees the dense field (and only it, for ``cnn``): a few steps on rotation flows lower the
+    angular-velocity error; the hand-made part is ignored by ``cnn``; configs without a field are refused."""
+    from egoego_lib.models.flow_encoder import dense_flow_field
+    from egoego_lib.models.headnet import headnet_with_encoder
+
+    cfg = headnet_with_encoder(MICRO, encoder)
+    assert cfg.features.dense == 28 and cfg.encoder == encoder
+    assert headnet_with_encoder(cfg, "features") == MICRO
+    with pytest.raises(ValueError, match="dense flow field"):
+        HeadNetConfig(**{**MICRO.__dict__, "encoder": "cnn"})
+    rng = np.random.default_rng(0)
+    w = rng.uniform(-0.02, 0.02, size=(24, 3))
+    dense = np.concatenate([dense_flow_field(rotation_flow(x, 56), K / [[2], [2], [1]], 28) for x in w])
+    feats = np.concatenate([rng.normal(size=(24, cfg.features.handmade_dim)), dense], axis=1)
+    x = torch.from_numpy(feats).float().reshape(2, 12, -1)
+    target = torch.from_numpy(w * FPS).float().reshape(2, 12, 3)
+    valid = torch.ones(2, 12, dtype=torch.bool)
+    torch.manual_seed(0)
+    net = build_model(cfg)
+    net.set_statistics(feats, 1.6)
+    if encoder == "cnn":  # the hand-made part does not reach the output
+        noisy = x.clone()
+        noisy[..., : cfg.features.handmade_dim] += 5.0
+        torch.testing.assert_close(net(noisy, valid)[0], net(x, valid)[0])
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    errs = []
+    for _ in range(60):
+        err = (net(x, valid)[0] - target).abs().mean()
+        opt.zero_grad()
+        err.backward()
+        opt.step()
+        errs.append(err.item())
+    assert errs[-1] < 0.5 * errs[0], errs[::10]

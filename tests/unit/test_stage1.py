@@ -172,3 +172,52 @@ def test_dead_reckoning_fills_frames_outside_the_slam_segment():
     assert len(alone.p) == 100 and alone.p[0, 2] == pytest.approx(part.height_prior)
     assert np.linalg.norm(np.diff(alone.p, axis=0), axis=1) == pytest.approx(part.step, abs=1e-9)
     assert np.degrees(relative_angle(alone.R[1:], alone.R[:-1])).max() < 10.0
+
+
+def test_fused_rotation_takes_slam_where_it_agrees_and_headnet_where_it_jumps():
+    ev, _ = perfect_evidence(5)
+    from egoego_lib.geometry import axis_angle_to_matrix
+    from egoego_lib.pipeline.stage1 import FUSED_ROW, fused_angular_velocity
+
+    # HeadNet biased by 0.5 deg per frame about its local y axis; SLAM exact but for a 20-degree jump of
+    # its map at frame 50 (a relocalization glitch that persists: every later pose is in a turned gauge)
+    bias = np.array([0.0, np.radians(0.5) * 30.0, 0.0])
+    T = ev.T_slam_cam.copy()
+    jump = np.eye(4)
+    jump[:3, :3] = axis_angle_to_matrix(np.radians([0.0, 20.0, 10.0]))
+    T[50:] = jump @ T[50:]
+    bad = perfect_evidence(5, T_slam_cam=T, omega=ev.omega + bias)[0]
+    omega, use = fused_angular_velocity(bad)
+    assert use.sum() == 98 and not use[49]  # only the jump's pair is HeadNet's
+    np.testing.assert_allclose(omega[49], bad.omega[49])
+    rows = hybrid_tracks(bad, "official", GT_HEAD)
+    err = {r: np.degrees(relative_angle(rows[r].R, GT_HEAD[:, :3, :3])) for r in ("slam", "full", FUSED_ROW)}
+    assert err["slam"][60:].min() > 15.0  # SLAM keeps the jump
+    assert err["full"][-1] > 30.0  # HeadNet drifts by its bias (0.5 deg x 99 pairs)
+    assert err[FUSED_ROW].max() < 1.0  # the fusion keeps SLAM's good steps and bridges the jump
+    # a tolerance below HeadNet's error: SLAM never agrees, the fusion is HeadNet
+    assert not fused_angular_velocity(bad, tolerance_deg=0.1)[1].any()
+    for t in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="tolerance"):
+            fused_angular_velocity(bad, tolerance_deg=t)
+    # one SLAM outlier frame (jitter: 8 degrees off at frame 30 only): SLAM's poses either side stand and the
+    # frame between them is interpolated, even with a HeadNet too far off to vouch for them
+    T3 = ev.T_slam_cam.copy()
+    T3[30, :3, :3] = T3[30, :3, :3] @ axis_angle_to_matrix(np.radians([8.0, 0.0, 0.0]))
+    jitter = perfect_evidence(5, T_slam_cam=T3, omega=ev.omega + 4 * bias)[0]
+    use3 = fused_angular_velocity(jitter)[1]
+    assert use3.all()
+    tr = hybrid_tracks(jitter, "official", GT_HEAD)
+    err3 = np.degrees(relative_angle(tr[FUSED_ROW].R, GT_HEAD[:, :3, :3]))
+    assert err3[30] < 1.0 and err3[31:].max() < 1e-3  # interpolated, then SLAM's own again
+    assert np.degrees(relative_angle(tr["slam"].R, GT_HEAD[:, :3, :3]))[30] > 7.0
+    # frames outside the SLAM segment: those pairs cannot take SLAM's step
+    T2 = ev.T_slam_cam.copy()
+    T2[:10] = np.nan
+    assert not fused_angular_velocity(perfect_evidence(5, T_slam_cam=T2)[0])[1][:10].any()
+    # with perfect evidence every row agrees with the ground truth, the fused one included
+    for protocol in ("official", "gt_free"):
+        tr = hybrid_tracks(ev, protocol, GT_HEAD)[FUSED_ROW]
+        if protocol == "gt_free":
+            tr = yaw_aligned(tr, GT_HEAD[:, :3, :3])
+        assert metrics(tr)["O_head"] < 1e-4
