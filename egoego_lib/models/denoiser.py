@@ -53,6 +53,9 @@ class DenoiserConfig:
     cond_encoder: bool = False
     """Also pass the condition through its own two-layer MLP (GELU) added to every frame token, so that the
     head reaches the network undiluted by the 198 noisy dims it is concatenated with (not in the release)."""
+    prior_input: bool = False
+    """One more 198-d input per frame: the model's own answer from the head alone (``DiffusionConfig.prior``;
+    not in the release)."""
 
     @classmethod
     def preset(cls, name: Preset) -> DenoiserConfig:
@@ -73,7 +76,7 @@ class HeadConditionedDenoiser(nn.Module):
     def __init__(self, config: DenoiserConfig) -> None:
         super().__init__()
         self.config = c = config
-        self.input = nn.Linear(POSE_DIMS + c.cond_dims, c.d_model)
+        self.input = nn.Linear(POSE_DIMS * (2 if c.prior_input else 1) + c.cond_dims, c.d_model)
         self.cond_mlp = (
             nn.Sequential(nn.Linear(c.cond_dims, c.d_model), nn.GELU(), nn.Linear(c.d_model, c.d_model))
             if c.cond_encoder
@@ -95,13 +98,20 @@ class HeadConditionedDenoiser(nn.Module):
         t: Int[Tensor, " B"],
         x_cond: Float[Tensor, "B T C"],
         valid: Bool[Tensor, "B T"],
+        prior: Float[Tensor, "B T 198"] | None = None,
     ) -> Float[Tensor, "B T 198"]:
         B, T, D = x_t.shape
         if D != POSE_DIMS or x_cond.shape != (B, T, self.config.cond_dims) or valid.shape != (B, T):
             raise ValueError(f"denoiser inputs: x_t {x_t.shape}, x_cond {x_cond.shape}, valid {valid.shape}")
         if T > self.config.max_frames:
             raise ValueError(f"window of {T} frames exceeds max_frames={self.config.max_frames}")
-        frames = self.input(torch.cat([x_t, x_cond], dim=-1))
+        if (prior is not None) != self.config.prior_input or (prior is not None and prior.shape != x_t.shape):
+            raise ValueError(
+                f"this denoiser {'needs' if self.config.prior_input else 'takes no'} a prior input of "
+                f"x_t's shape, got {None if prior is None else tuple(prior.shape)}"
+            )
+        parts = [x_t, x_cond] if prior is None else [x_t, x_cond, prior.to(x_t.dtype)]
+        frames = self.input(torch.cat(parts, dim=-1))
         if self.cond_mlp is not None:
             frames = frames + self.cond_mlp(x_cond)
         step = self.time_mlp(sinusoidal_embedding(t, self.config.time_embed_dim))[:, None]

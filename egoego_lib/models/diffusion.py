@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import torch
@@ -71,6 +71,21 @@ class DiffusionConfig:
     """Share of training windows whose condition is replaced by zeros, so that the same network also
     models the unconditional motion and can be sampled with classifier-free guidance (0 = the release;
     head-relative condition only)."""
+    prior: Literal["none", "head_only"] = "none"
+    """``head_only`` (not in the release; head-relative condition only): the same network also answers
+    from the head alone, in a pass with no noisy input (x_t = 0, step T - 1, prior 0) trained at every
+    step with the x0 loss, as a regressor is; the diffusion then runs on the **residual** x0 - answer
+    (gradient stopped through the answer), with the answer as one more input of every denoising pass, at
+    training and at sampling (residual diffusion around a regressor's mean, as CARD, Han et al. 2022,
+    does with a separately trained one). A sample is the head-only answer plus a drawn residual. Needs
+    ``DenoiserConfig.prior_input``; costs a second network pass per training step (1.7x the step time)
+    and one per sampled window. Measured on the held-out CMU subjects with the benchmark's recipe (6000
+    steps, first 120 frames, single sample): the head-only answer itself reaches 131.7 mm MPJPE (FS 6.9),
+    not the 121.9 of AvatarPoser-head trained alike, and the drawn residual adds error as a sample does
+    around its mean (DDIM-50 at temperature 0.3 / 0: 137.6 / 136.8 mm against the default's 130.9 /
+    129.1) while it lowers foot skating (FS 7.8 / 6.4 mm against 10.8 / 9.4). With the tiny profile's
+    budget (1000 steps at batch 8, notebook 50's protocol) it fails outright (MPJPE 268 mm, FS 119 mm,
+    against 220 / 22 without it): off by default."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +130,31 @@ class DiffusionModelConfig:
     """The forward process and the loss."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     """Default sampler when the caller does not choose one."""
+
+    def __post_init__(self) -> None:
+        prior = self.diffusion.prior
+        if prior not in ("none", "head_only"):
+            raise ValueError(f"diffusion prior must be 'none' or 'head_only', got {prior!r}")
+        if (prior == "head_only") != self.denoiser.prior_input:
+            raise ValueError(
+                f"diffusion prior {prior!r} needs denoiser.prior_input={prior == 'head_only'} "
+                "(use diffusion_with_prior)"
+            )
+        if prior == "head_only" and self.denoiser.cond_dims == POSE_DIMS:
+            raise ValueError(
+                "the head_only prior needs the head-relative condition (not the release's 198-d)"
+            )
+
+
+def diffusion_with_prior(
+    config: DiffusionModelConfig, prior: Literal["none", "head_only"]
+) -> DiffusionModelConfig:
+    """``config`` with the given ``DiffusionConfig.prior`` and the matching denoiser input."""
+    return replace(
+        config,
+        denoiser=replace(config.denoiser, prior_input=prior == "head_only"),
+        diffusion=replace(config.diffusion, prior=prior),
+    )
 
 
 HEAD_RELATIVE_TEMPERATURE = 0.3
@@ -230,11 +270,22 @@ class HeadDiffusion(nn.Module):
         )
         return cond * self.cond_mask + fill * (1.0 - self.cond_mask)
 
-    def _denoise(self, x_t: Tensor, t: Tensor, cond: Tensor, valid: Tensor) -> Tensor:
+    def _denoise(
+        self, x_t: Tensor, t: Tensor, cond: Tensor, valid: Tensor, prior: Tensor | None = None
+    ) -> Tensor:
         """The network's raw output on x_t (scaled by ``input_scaling``)."""
         if self.config.diffusion.input_scaling == "signal":
             x_t = self._at(self.sqrt_ac, t).to(x_t.dtype) * x_t
-        return self.denoiser(x_t, t, cond, valid)
+        return (
+            self.denoiser(x_t, t, cond, valid) if prior is None else self.denoiser(x_t, t, cond, valid, prior)
+        )
+
+    def head_only(self, cond: Float[Tensor, "B T C"], valid: Bool[Tensor, "B T"]) -> Float[Tensor, "B T 198"]:
+        """The ``head_only`` prior's pass: x0 from the head alone (no noisy input, step T - 1, prior 0)."""
+        B, T, _ = cond.shape
+        zeros = cond.new_zeros(B, T, POSE_DIMS)
+        t = torch.full((B,), self.timesteps - 1, dtype=torch.long, device=cond.device)
+        return self.denoiser(zeros, t, cond, valid, zeros)
 
     def _x0(self, out: Tensor, x_t: Tensor, t: Tensor) -> Tensor:
         """The network's x0 estimate from its output (``parameterization``)."""
@@ -263,9 +314,21 @@ class HeadDiffusion(nn.Module):
         elif self.config.diffusion.cond_drop > 0:
             keep = (rng.randn(1)[:, 0] > _normal_quantile(self.config.diffusion.cond_drop)).to(x0.device)
             cond = cond * keep[:, None, None].to(cond.dtype)
-        pred = self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
-        diff = pred.float() - x0
         d = self.config.diffusion
+        if d.prior == "none":
+            pred = self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
+            return self._x0_loss(pred, x0)
+        answer = self.head_only(cond, valid)
+        prior = answer.detach()
+        x_t = self.q_sample(x0 - prior, t, noise)  # the residual around the head-only answer
+        pred = prior + self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid, prior), x_t, t)
+        return self._x0_loss(pred, x0) + self._x0_loss(answer, x0)
+
+    def _x0_loss(
+        self, pred: Float[Tensor, "B T 198"], x0: Float[Tensor, "B T 198"]
+    ) -> Float[Tensor, "B T 198"]:
+        d = self.config.diffusion
+        diff = pred.float() - x0
         terms = diff.abs() if d.loss == "l1" else diff.square()
         return add_velocity_terms(terms, pred, x0, d.velocity_weight, d.loss)
 
@@ -309,16 +372,23 @@ class HeadDiffusion(nn.Module):
             raise ValueError(
                 "classifier-free guidance needs a head-relative model trained with cond_drop > 0"
             )
+        prior = self.head_only(cond, valid) if self.config.diffusion.prior == "head_only" else None
+        if guided and prior is not None:
+            raise ValueError("classifier-free guidance is not defined for the head_only prior")
+        # with the head-only prior the chain runs on the residual x0 - prior (prefix included)
+        offset = torch.zeros_like(cond[..., :1]) if prior is None else prior
+        if prefix is not None:
+            prefix = prefix - offset[:, :K]
 
         def x0_hat(x: Tensor, t: int) -> Tensor:
             tt = torch.full((B,), t, dtype=torch.long, device=cond.device)
-            out = self._x0(self._denoise(x, tt, self.condition(cond, randn()), valid).float(), x, tt)
+            out = self._x0(self._denoise(x, tt, self.condition(cond, randn()), valid, prior).float(), x, tt)
             if guided:
                 free = self._x0(self._denoise(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
                 out = free + s.guidance * (out - free)
             out = out.clamp(-1.0, 1.0) if clip else out
             if trace is not None:
-                trace(t, out)
+                trace(t, out + offset)
             return out
 
         temperature = s.temperature
@@ -346,4 +416,4 @@ class HeadDiffusion(nn.Module):
                     if s.eta > 0:
                         x = x + sigma * randn()
                 x = write_prefix(x, t_next)
-        return x
+        return x + offset

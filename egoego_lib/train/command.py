@@ -13,6 +13,7 @@ from egoego_lib.atomic import dumps_strict
 from egoego_lib.errors import UserError, check_writable_dir
 from egoego_lib.models import ModelKind, model_preset
 from egoego_lib.models.configs import stage2_velocity_weight
+from egoego_lib.models.diffusion import diffusion_with_prior
 from egoego_lib.models.headnet import headnet_with_encoder
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.train.checkpoint import LAST, read_checkpoint
@@ -48,6 +49,7 @@ def resolve_config(
     headnet_loss: Literal["paper", "release"] | None = None,
     pool: int | None = None,
     encoder: Literal["features", "cnn", "cnn+features"] | None = None,
+    prior: Literal["none", "head_only"] | None = None,
 ) -> TrainConfig:
     """The profile's config with the given overrides (``None`` = keep the profile's value).
 
@@ -56,7 +58,8 @@ def resolve_config(
     ``stride``: frames between training windows (stage 2) or frame pairs (HeadNet); ``headnet_loss``:
     HeadNet's loss (the paper's L1 terms or the release's squared L2 + quaternion); ``pool``: GravityNet's
     precomputed simulated-SLAM tracks (the full profile's 65,536 take about 1.5 minutes to make on 2 cores);
-    ``encoder``: HeadNet's per-pair encoder (hand-made features or a CNN over the dense flow field)."""
+    ``encoder``: HeadNet's per-pair encoder (hand-made features or a CNN over the dense flow field);
+    ``prior``: the head-relative diffusion model's head-only prior (``DiffusionConfig.prior``)."""
     cfg = default_config(model, profile)
     if encoder is not None:
         if model != "headnet":
@@ -100,6 +103,10 @@ def resolve_config(
             d = replace(d, representation=representation)
             v = stage2_velocity_weight(cfg.model) if representation != "official" else 0.0
             cfg = replace(cfg, data=d, model=model_preset(model, _preset(profile), representation, v))
+    if prior is not None:
+        if model != "diffusion":
+            raise ValueError(f"--prior applies to the diffusion model, not {model}")
+        cfg = replace(cfg, model=diffusion_with_prior(cfg.model, prior))  # type: ignore[arg-type]
     return with_overrides(
         cfg, data=d, steps=steps, batch_size=batch_size, lr=lr, checkpoint_every=checkpoint_every, seed=seed
     )
@@ -128,6 +135,7 @@ def train_command(
     representation: Literal["official", "head_relative"] | None = None,
     pool: int | None = None,
     encoder: Literal["features", "cnn", "cnn+features"] | None = None,
+    prior: Literal["none", "head_only"] | None = None,
     progress: bool = True,
 ) -> int:
     """Train a model with the one training loop: a stage-2 model (EgoEgo diffusion or a baseline, head to
@@ -159,6 +167,9 @@ def train_command(
         encoder: HeadNet: per-pair encoder, features (hand-made flow features, the default), cnn (a CNN
             trained end to end over the dense flow field, the paper's learned encoder in small) or
             cnn+features (both).
+        prior: diffusion (head-relative): none (the paper's model) or head_only (the same network also
+            answers from the head alone, trained as a regressor, and the diffusion draws the residual
+            around that answer; not in the paper).
         progress: Show a progress bar.
     """
     try:
@@ -176,6 +187,7 @@ def train_command(
             representation,
             pool=pool,
             encoder=encoder,
+            prior=prior,
         )
     except ValueError as e:  # the options themselves (e.g. --steps 0, --stride for GravityNet)
         raise UserError(f"options: {e}", "fix the option (see egoego train --help)") from None

@@ -308,3 +308,67 @@ def test_config_errors_name_the_bad_field():
         model_config_from_dict({"kind": "vae"})
     with pytest.raises(ValueError, match="method"):
         from_dict(SamplerConfig, {"method": "euler"})
+
+
+def test_head_only_prior_is_trained_as_a_regressor_and_the_diffusion_runs_on_the_residual():
+    from egoego_lib.models.diffusion import diffusion_with_prior
+
+    base = DiffusionModelConfig(
+        denoiser=DenoiserConfig(**{**MICRO.__dict__, "cond_dims": 15}),
+        diffusion=DiffusionConfig(timesteps=30),
+    )
+    with pytest.raises(ValueError, match="prior_input"):
+        DiffusionModelConfig(denoiser=base.denoiser, diffusion=DiffusionConfig(prior="head_only"))
+    with pytest.raises(ValueError, match="head-relative"):
+        diffusion_with_prior(DiffusionModelConfig(denoiser=MICRO), "head_only")
+    cfg = diffusion_with_prior(base, "head_only")
+    assert diffusion_with_prior(cfg, "none") == base
+    torch.manual_seed(0)
+    model = HeadDiffusion(cfg)
+    assert model.denoiser.input.in_features == 2 * POSE_DIMS + 15
+    calls = []
+    real = model.denoiser.forward
+
+    def spy(x, t, c, v, prior=None):
+        out = real(x, t, c, v, prior)
+        calls.append((x, t, prior, out))
+        return out
+
+    model.denoiser.forward = spy  # type: ignore[method-assign]
+    x0, cond = torch.randn(3, 12, POSE_DIMS), torch.randn(3, 12, 15)
+    valid = torch.ones(3, 12, dtype=torch.bool)
+    terms = model.loss_terms(x0, valid, StepRandom(0, 0, 3), cond)
+    (head, t_head, p_head, answer), (x_t, t, p_diff, pred) = calls
+    # the head-only pass: no noisy input, no prior, the noisiest step; its answer, detached, is the prior
+    assert not head.any() and not p_head.any() and (t_head == 29).all()
+    torch.testing.assert_close(p_diff, answer.detach())
+    assert not p_diff.requires_grad and answer.requires_grad
+    # the diffusion pass noises the residual x0 - prior (the same draws as the release's loss makes)
+    rng = StepRandom(0, 0, 3)
+    t_draw = rng.randint(30)
+    noise = rng.randn(12, POSE_DIMS)
+    torch.testing.assert_close(t, t_draw)
+    torch.testing.assert_close(x_t, model.q_sample(x0 - p_diff, t, noise))
+    # the loss: x0 as prior + predicted residual, plus the head-only answer's x0 loss (both L1 here)
+    torch.testing.assert_close(terms, (p_diff + model._x0(pred, x_t, t) - x0).abs() + (answer - x0).abs())
+    # sampling: one head-only pass, then every denoising step gets its answer; the sample is prior + residual
+    calls.clear()
+    with torch.no_grad():
+        model.predict(cond, valid, sampler=SamplerConfig(method="ddim", steps=4))
+    assert len(calls) == 5 and not calls[0][0].any()
+    for _, _, prior, _ in calls[1:]:
+        torch.testing.assert_close(prior, calls[0][3])
+    model.denoiser.forward = lambda x, t, c, v, prior=None: (  # type: ignore[method-assign]
+        real(x, t, c, v, prior) if not x.any() else torch.zeros_like(x)  # residual 0 at every step
+    )
+    with torch.no_grad():
+        first = x0[:, :3] + 5.0
+        out = model.predict(cond, valid, prefix=first, sampler=SamplerConfig(method="ddim", steps=4))
+        torch.testing.assert_close(out[:, 3:], model.head_only(cond, valid)[:, 3:])
+        torch.testing.assert_close(out[:, :3], first)  # a known prefix stays as given
+    # the denoiser refuses a missing or a surplus prior
+    model.denoiser.forward = real  # type: ignore[method-assign]
+    with pytest.raises(ValueError, match="prior"):
+        model.denoiser(x0, torch.zeros(3, dtype=torch.long), cond, valid)
+    with pytest.raises(ValueError, match="prior"):
+        HeadDiffusion(base).denoiser(x0, torch.zeros(3, dtype=torch.long), cond, valid, x0)

@@ -285,3 +285,22 @@ def test_resolve_config_switches_headnet_to_the_release_loss_and_nothing_else():
     assert resolve_config("headnet", "tiny", headnet_loss="paper") == paper  # the same run hash
     with pytest.raises(ValueError, match="applies to HeadNet"):
         resolve_config("diffusion", "tiny", headnet_loss="release")
+
+
+def test_resolve_config_sets_the_headnet_encoder_and_the_diffusion_prior_and_checks_the_model():
+    from egoego_lib.train import resolve_config
+
+    plain = resolve_config("headnet", "tiny")
+    cnn = resolve_config("headnet", "tiny", encoder="cnn")
+    assert cnn.model.encoder == "cnn" and cnn.model.features.dense > 0 and plain.model.features.dense == 0
+    assert resolve_config("headnet", "tiny", encoder="features") == plain  # the same run hash
+    assert cnn.fingerprint() != plain.fingerprint()
+    with pytest.raises(ValueError, match="applies to HeadNet"):
+        resolve_config("gravitynet", "tiny", encoder="cnn")
+    prior = resolve_config("diffusion", "tiny", prior="head_only")
+    assert prior.model.diffusion.prior == "head_only" and prior.model.denoiser.prior_input
+    assert resolve_config("diffusion", "tiny", prior="none") == resolve_config("diffusion", "tiny")
+    with pytest.raises(ValueError, match="applies to the diffusion model"):
+        resolve_config("avatarposer", "tiny", prior="head_only")
+    with pytest.raises(ValueError, match="head-relative"):
+        resolve_config("diffusion", "tiny", representation="official", prior="head_only")
