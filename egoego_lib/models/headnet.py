@@ -219,9 +219,8 @@ class HeadNet(nn.Module):
         f = np.asarray(features, dtype=np.float64)
         mean, std = f.mean(0), np.maximum(f.std(0), 1e-6)
         fc = self.config.features
-        if (
-            fc.dense
-        ):  # the dense field: one scale per flow channel (no per-cell centring), coordinates as they are
+        # the dense field: one scale per flow channel (no per-cell centring), coordinates as they are
+        if fc.dense:
             h, n = fc.handmade_dim, fc.dense * fc.dense
             mean[h:] = 0.0
             std[h:] = 1.0

@@ -19,8 +19,8 @@ Beyond the paper, never in place of its rows (:data:`FUSED_ROW`, issue 19 item 4
 ``full``'s translation and a rotation integrated from the same start as ``full``'s, frame pair by frame
 pair, from SLAM's relative head rotation where SLAM's tracking is consistent (both frames in its main
 segment and its rotation step within :data:`FUSION_TOLERANCE_DEG` of HeadNet's), across SLAM's outlier
-frames from SLAM's poses on either side when those agree with HeadNet, and from HeadNet's angular
-velocity elsewhere (a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one
+frames from SLAM's poses on either side when HeadNet or SLAM's neighbouring steps agree with them, and
+from HeadNet's angular velocity elsewhere (a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one
 consistent stretch the product of SLAM's steps is SLAM's own rotation, so ``fused`` equals SLAM there.
 
 Two protocols (every table says which):
@@ -247,14 +247,14 @@ def fused_angular_velocity(
     A pair is *consistent* when both frames have a SLAM pose and SLAM's relative head rotation
     ``R_t^T R_{t+1}`` is within ``tolerance_deg`` of HeadNet's step ``exp(omega_t dt)``; a frame is *good*
     when it has a SLAM pose and a consistent pair on either side. Consistent pairs take SLAM's step. A run
-    of other pairs between two good frames ``a < b`` is a gap: if SLAM's rotation across it,
-    ``R_a^T R_b``, agrees with HeadNet's integrated over the gap (within ``tolerance_deg``), SLAM's pose at
-    ``a`` and ``b`` stand and the frames between are one constant angular velocity from one to the other
-    (a SLAM outlier frame, jitter: SLAM's own rotations stay drift-free); so they do if it agrees with
-    SLAM's consistent steps next to the gap continued at constant angular velocity across it (HeadNet
-    may be the one that is off, in fast turns); otherwise (SLAM's map jumped, or it lost frames) the gap
-    takes HeadNet's steps, and the next stretch continues from where they end.
-    Gaps before the first and after the last good frame take HeadNet's steps."""
+    of other pairs between two good frames ``a < b`` is a gap. If SLAM's rotation across it, ``R_a^T R_b``,
+    agrees (within ``tolerance_deg``) with HeadNet's steps integrated over the gap, or with SLAM's
+    consistent steps next to the gap continued at constant angular velocity across it (in fast turns
+    HeadNet may be the one that is off), the gap is SLAM jitter: SLAM's poses at ``a`` and ``b`` stand and
+    the pairs between take one constant angular velocity from one to the other, so SLAM's rotations stay
+    drift-free. Otherwise (SLAM's map jumped, or it lost frames) the gap takes HeadNet's steps and the next
+    stretch continues from where they end. Gaps before the first and after the last good frame take
+    HeadNet's steps."""
     from egoego_lib.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, relative_angle
 
     if not tolerance_deg > 0:
