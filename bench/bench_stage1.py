@@ -70,7 +70,7 @@ def main() -> int:
         )
         train_s[enc], eval_s[enc] = t2 - t1, time.perf_counter() - t2
     first = next(iter(by_encoder))
-    models, metrics, results = by_encoder[first]
+    _, metrics, results = by_encoder[first]
     metrics["_encoders"] = {
         enc: {k: v for k, v in m.items() if k != "_per_sequence"} for enc, (_, m, _) in by_encoder.items()
     }

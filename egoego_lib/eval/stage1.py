@@ -256,23 +256,16 @@ def relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
         T = {r: metrics[f"{v}/{r}"]["T_head"] for r in ROWS}
         Oh = {r: metrics[f"{v}/{r}"]["O_head"] for r in ROWS}
         out[v] = {
-            "T_head(full) < T_head(SLAM+S)": {
-                "holds": T["full"] < T["slam+S"],
-                "lhs": T["full"],
-                "rhs": T["slam+S"],
-            },
-            "T_head(SLAM+S) < T_head(SLAM)": {
-                "holds": T["slam+S"] < T["slam"],
-                "lhs": T["slam+S"],
-                "rhs": T["slam"],
-            },
-            "O_head(full) < O_head(SLAM)": {
-                "holds": Oh["full"] < Oh["slam"],
-                "lhs": Oh["full"],
-                "rhs": Oh["slam"],
-            },
+            "T_head(full) < T_head(SLAM+S)": _relation(T["full"] < T["slam+S"], T["full"], T["slam+S"]),
+            "T_head(SLAM+S) < T_head(SLAM)": _relation(T["slam+S"] < T["slam"], T["slam+S"], T["slam"]),
+            "O_head(full) < O_head(SLAM)": _relation(Oh["full"] < Oh["slam"], Oh["full"], Oh["slam"]),
         }
     return out
+
+
+def _relation(holds: bool, lhs: float, rhs: float) -> dict[str, Any]:
+    """One checked relation as the metrics JSON records it."""
+    return {"holds": holds, "lhs": lhs, "rhs": rhs}
 
 
 def fused_relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
@@ -287,11 +280,7 @@ def fused_relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, An
         best = min(metrics[f"{v}/slam+S+G"]["O_head"], metrics[f"{v}/full"]["O_head"])
         fused = metrics[f"{v}/{FUSED_ROW}"]["O_head"]
         out[v] = {
-            "O_head(fused) <= min(O_head(SLAM+S+G), O_head(full))": {
-                "holds": fused <= best,
-                "lhs": fused,
-                "rhs": best,
-            }
+            "O_head(fused) <= min(O_head(SLAM+S+G), O_head(full))": _relation(fused <= best, fused, best)
         }
     return out
 

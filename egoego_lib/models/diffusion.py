@@ -306,7 +306,6 @@ class HeadDiffusion(nn.Module):
         noise = rng.randn(T, POSE_DIMS).to(x0.device)
         cond_noise = rng.randn(T, POSE_DIMS).to(x0.device)
         t = noisiest_steps(rng, t, self.timesteps, self.config.diffusion.high_noise_share)
-        x_t = self.q_sample(x0, t, noise)
         if self.official_condition:
             cond = x0
         elif cond is None:
@@ -314,15 +313,13 @@ class HeadDiffusion(nn.Module):
         elif self.config.diffusion.cond_drop > 0:
             keep = (rng.randn(1)[:, 0] > _normal_quantile(self.config.diffusion.cond_drop)).to(x0.device)
             cond = cond * keep[:, None, None].to(cond.dtype)
-        d = self.config.diffusion
-        if d.prior == "none":
-            pred = self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid), x_t, t)
-            return self._x0_loss(pred, x0)
-        answer = self.head_only(cond, valid)
-        prior = answer.detach()
-        x_t = self.q_sample(x0 - prior, t, noise)  # the residual around the head-only answer
-        pred = prior + self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid, prior), x_t, t)
-        return self._x0_loss(pred, x0) + self._x0_loss(answer, x0)
+        answer = self.head_only(cond, valid) if self.config.diffusion.prior == "head_only" else None
+        prior = None if answer is None else answer.detach()
+        x_t = self.q_sample(x0 if prior is None else x0 - prior, t, noise)  # head_only: the residual
+        out = self._x0(self._denoise(x_t, t, self.condition(cond, cond_noise), valid, prior), x_t, t)
+        if answer is None:
+            return self._x0_loss(out, x0)
+        return self._x0_loss(prior + out, x0) + self._x0_loss(answer, x0)
 
     def _x0_loss(
         self, pred: Float[Tensor, "B T 198"], x0: Float[Tensor, "B T 198"]

@@ -249,27 +249,23 @@ class HeadNet(nn.Module):
         return omega, step
 
     def encode(self, features: Float[Tensor, "B N D"], valid: Bool[Tensor, "B N"]) -> Float[Tensor, "B N E"]:
-        """Per-pair tokens (``d_model``) from raw features, zero on invalid pairs (``encoder``)."""
+        """Per-pair tokens (``d_model``) from raw features (``encoder``); invalid pairs' features are zeroed
+        first, and their CNN encoding too."""
         c = self.config
         B, N, _ = features.shape
         x = (features - self.feat_mean) / self.feat_std * valid[..., None]
-        tokens = features.new_zeros(B, N, c.d_model)
         if c.encoder == "features":
-            tokens = self.input(x)
-        elif c.encoder == "cnn+features":
-            tokens = self.input(x[..., : c.features.handmade_dim])
-        if c.encoder != "features":
-            field, xs, ys = split_dense(x.reshape(B * N, -1), c.features)
-            tokens = tokens + self.cnn(field, xs, ys).reshape(B, N, c.d_model) * valid[..., None]
+            return self.input(x)
+        field, xs, ys = split_dense(x.reshape(B * N, -1), c.features)
+        tokens = self.cnn(field, xs, ys).reshape(B, N, c.d_model) * valid[..., None]
+        if c.encoder == "cnn+features":
+            tokens = tokens + self.input(x[..., : c.features.handmade_dim])
         return tokens
 
     def analytic_omega(self, features: Float[Tensor, "B N D"]) -> Float[Tensor, "B N 3"]:
         """The features' least-squares rotation fit (camera frame, rad per frame) as the head's local
         angular velocity in rad/s: ``R_HEAD_CAM w * fps``."""
-        c = self.config.features
-        if not c.rigid_fit:
-            raise ValueError("residual HeadNet needs features with rigid_fit=True")
-        start = c.handmade_dim - 9
+        start = self.config.features.handmade_dim - 9  # HeadNetConfig: residual needs rigid_fit
         R = torch.as_tensor(R_HEAD_CAM, dtype=features.dtype, device=features.device)
         return features[..., start : start + 3] @ R.T * float(FPS)
 

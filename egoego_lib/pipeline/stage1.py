@@ -68,7 +68,12 @@ from egoego_lib.atomic import dumps_strict, write_json_atomic
 from egoego_lib.conventions import FPS, R_WORLD_REST
 from egoego_lib.errors import check_writable_file
 from egoego_lib.geometry.gravity import gravity_alignment, yaw_rotation
-from egoego_lib.geometry.rotations import orthonormalize
+from egoego_lib.geometry.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    orthonormalize,
+    relative_angle,
+)
 from egoego_lib.geometry.transforms import invert_transform, make_transform
 from egoego_lib.models import GravityNet, HeadNet, flow_features, integrate_numpy
 from egoego_lib.render.camera import T_HEAD_CAM
@@ -255,8 +260,6 @@ def fused_angular_velocity(
     drift-free. Otherwise (SLAM's map jumped, or it lost frames) the gap takes HeadNet's steps and the next
     stretch continues from where they end. Gaps before the first and after the last good frame take
     HeadNet's steps."""
-    from egoego_lib.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, relative_angle
-
     if not tolerance_deg > 0:
         raise ValueError(f"the fusion tolerance must be > 0 degrees, got {tolerance_deg}")
     N = ev.num_frames - 1
