@@ -202,6 +202,11 @@ class Placer:
             trace, cut = self.evaluate(clip, yaw, translation)
             yield Placement(cut.keep >= cfg.min_frames, yaw, translation, trace, self.threshold, cut, attempt)
 
+    def longest(self, clip: MotionClip, rng: np.random.Generator) -> Placement:
+        """The try that keeps the most frames of all ``tries`` (how much of a long clip a scene can hold;
+        :meth:`place` stops at the first try that keeps ``min_frames``)."""
+        return max(self.attempts(clip, rng), key=lambda p: p.cut.keep)
+
     def place(self, clip: MotionClip, rng: np.random.Generator) -> Placement:
         """Try up to ``tries`` random placements; the first keeping ``min_frames`` wins.
 

@@ -1,7 +1,8 @@
 """Procedural indoor scenes from a seed: rooms of varied size and shape, furniture, unique textures.
 
-A room's footprint is a union of axis-aligned rectangles (``rectangle``, ``l_shape``, ``u_shape``)
-extruded to a random height; walls, floor and ceiling are quads facing inward. Furniture is made of
+A room's footprint is a union of axis-aligned rectangles (``rectangle``, ``l_shape``, ``u_shape``, or a
+``suite``: two or three rooms in a row joined by corridors, for walks longer than one room) extruded to a
+random height; walls, floor and ceiling are quads facing inward. Furniture is made of
 boxes (tables, chairs, shelves, sofas, cabinets, crates), each rotated about z; wall-bound pieces
 stand with their back to a wall. Every visible face gets its own cell of a texture atlas (see
 :mod:`egoego_lib.scene.texture`). The signed distance is analytic (:class:`BoxRoomSDF`) and the
@@ -20,9 +21,9 @@ import numpy as np
 
 from egoego_lib.scene.base import FloorGrid, Scene, SceneMesh
 from egoego_lib.scene.sdf import BoxRoomSDF
-from egoego_lib.scene.texture import Material, build_atlas
+from egoego_lib.scene.texture import Material, Textures, build_atlas
 
-RoomShape = Literal["rectangle", "l_shape", "u_shape"]
+RoomShape = Literal["rectangle", "l_shape", "u_shape", "suite"]
 FurnitureKind = Literal["table", "chair", "shelf", "sofa", "cabinet", "crate"]
 _WALL_BOUND: tuple[FurnitureKind, ...] = ("shelf", "sofa", "cabinet")
 _MATERIAL: dict[FurnitureKind, tuple[Material, ...]] = {
@@ -40,7 +41,9 @@ class ProceduralSceneConfig:
     """How procedural rooms are drawn."""
 
     shapes: tuple[RoomShape, ...] = ("rectangle", "l_shape", "u_shape")
-    """Room footprint shapes to choose from (uniformly)."""
+    """Room footprint shapes to choose from (uniformly). ``suite`` (not among the defaults, which ARES-tiny
+    was made with): 2-3 rooms of ``size_range`` x (0.55-0.9) joined by 1-3 m corridors 1.3-2 m wide, kept
+    free of furniture; up to about 30 m long."""
     size_range: tuple[float, float] = (4.5, 9.0)
     """Side lengths of the footprint's bounding rectangle, metres."""
     height_range: tuple[float, float] = (2.5, 3.1)
@@ -62,6 +65,14 @@ class ProceduralSceneConfig:
     """Share of walls and ceilings painted plain (one colour, a few posters), as most real rooms are; the rest
     keeps its noise texture. 0: every surface textured, trackable everywhere (ARES-tiny before issue 19: on
     it pycolmap lost no frame; with 0.8 a walk that ends facing a plain wall loses a fifth of its frames)."""
+    textures: Textures = "noise"
+    """``noise`` (random value noise and shapes) or ``photos`` (walls, floors and fabric from real photographs
+    that ship with scikit-image, framed pictures on the walls; :mod:`egoego_lib.scene.texture`). The room's
+    geometry is the same for both (textures are drawn last from the seed)."""
+
+    def __post_init__(self) -> None:
+        if self.textures not in ("noise", "photos"):
+            raise ValueError(f"textures must be 'noise' or 'photos', got {self.textures!r}")
 
 
 @dataclass
@@ -125,6 +136,7 @@ class _Builder:
             atlas_size=config.atlas_size,
             texels_per_metre=config.texels_per_metre,
             plain_walls=config.plain_walls,
+            textures=config.textures,
         )
         n = len(self.corners)
         positions = np.concatenate(self.corners)
@@ -145,10 +157,50 @@ class _Builder:
         return mesh, atlas.texels_per_metre
 
 
-def _footprint(rng: np.random.Generator, shape: RoomShape, config: ProceduralSceneConfig) -> np.ndarray:
-    """(R, 4) rectangles ``x0, y0, x1, y1`` whose union is the floor, inside [0, W] x [0, D]."""
+def _suite(
+    rng: np.random.Generator, w: float, d: float
+) -> tuple[list[list[float]], list[list[float]], float]:
+    """(rooms, corridors, total length): 2-3 rooms in a row along x, neighbours overlapping by at least 2 m
+    in y, each pair joined by a corridor inside that overlap."""
+    n = int(rng.integers(2, 4))
+    rooms: list[list[float]] = []
+    for _ in range(n):
+        rw, rd = w * rng.uniform(0.55, 0.9), d * rng.uniform(0.6, 1.0)
+        y0 = rng.uniform(0.0, d - rd)
+        if rooms:  # overlap the previous room by >= 2 m so that a corridor fits
+            p0, p1 = rooms[-1][1], rooms[-1][3]
+            y0 = float(np.clip(y0, p0 + 2.0 - rd, p1 - 2.0))
+            y0 = float(np.clip(y0, 0.0, d - rd))
+        rooms.append([0.0, y0, rw, y0 + rd])
+    corridors: list[list[float]] = []
+    x = 0.0
+    for k, room in enumerate(rooms):
+        rw = room[2]
+        room[0], room[2] = x, x + rw
+        x += rw
+        if k == n - 1:
+            break
+        length = rng.uniform(1.0, 3.0)
+        lo = max(room[1], rooms[k + 1][1]) + 0.3
+        hi = min(room[3], rooms[k + 1][3]) - 0.3
+        width = min(rng.uniform(1.3, 2.0), hi - lo)
+        c = rng.uniform(lo + width / 2, hi - width / 2)
+        corridors.append([x, c - width / 2, x + length, c + width / 2])
+        x += length
+    return rooms, corridors, x
+
+
+def _footprint(
+    rng: np.random.Generator, shape: RoomShape, config: ProceduralSceneConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """((R, 4) rectangles ``x0, y0, x1, y1`` whose union is the floor, inside [0, W] x [0, D]; (C, 4) the
+    corridors among them, to keep free of furniture)."""
     w, d = rng.uniform(*config.size_range, 2)
-    if shape == "rectangle":
+    corridors: list[list[float]] = []
+    if shape == "suite":
+        rooms, corridors, w = _suite(rng, w, d)
+        rects = rooms + corridors
+    elif shape == "rectangle":
         rects = [[0, 0, w, d]]
     elif shape == "l_shape":
         a, b = w * rng.uniform(0.35, 0.6), d * rng.uniform(0.35, 0.6)
@@ -158,14 +210,18 @@ def _footprint(rng: np.random.Generator, shape: RoomShape, config: ProceduralSce
         arm = w * rng.uniform(0.3, 0.4)
         rects = [[0, 0, w, base], [0, base, arm, d], [w - arm, base, w, d]]
     rects = np.array(rects, dtype=np.float64)
+    clear = np.array(corridors, dtype=np.float64).reshape(-1, 4)
     # random mirror / quarter turn so the notch is anywhere
     if rng.random() < 0.5:
         rects[:, [0, 2]] = w - rects[:, [2, 0]]
+        clear[:, [0, 2]] = w - clear[:, [2, 0]]
     if rng.random() < 0.5:
         rects[:, [1, 3]] = d - rects[:, [3, 1]]
+        clear[:, [1, 3]] = d - clear[:, [3, 1]]
     if rng.random() < 0.5:
         rects = rects[:, [1, 0, 3, 2]]
-    return rects
+        clear = clear[:, [1, 0, 3, 2]]
+    return rects, clear
 
 
 def _rect_sdf2(xy: np.ndarray, rects: np.ndarray) -> np.ndarray:
@@ -175,6 +231,20 @@ def _rect_sdf2(xy: np.ndarray, rects: np.ndarray) -> np.ndarray:
     q = np.abs(xy[:, None, :] - c[None]) - h[None]
     d = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(-1), 0.0)
     return d.min(axis=1)
+
+
+def _segments_sdf2(
+    xy: np.ndarray, rects: np.ndarray, walls: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+) -> np.ndarray:
+    """Exact signed 2D distance to the union's boundary walls (negative inside). :func:`_rect_sdf2`'s
+    minimum over rectangles is exact outside but, inside, only a lower bound near the seams between
+    rectangles (where no wall is)."""
+    d = np.full(len(xy), np.inf)
+    for a, b, _ in walls:
+        ab = b - a
+        t = np.clip(((xy - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(xy - (a + t[:, None] * ab), axis=1))
+    return np.where(_rect_sdf2(xy, rects) < 0, -d, d)
 
 
 def _oriented_sdf2(xy: np.ndarray, center: np.ndarray, half: np.ndarray, yaw: float) -> np.ndarray:
@@ -302,7 +372,7 @@ def make_procedural_scene(
     config = config or ProceduralSceneConfig()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5CE7E]))
     shape: RoomShape = config.shapes[int(rng.integers(0, len(config.shapes)))]
-    rects = _footprint(rng, shape, config)
+    rects, corridors = _footprint(rng, shape, config)
     height = float(rng.uniform(*config.height_range))
     walls = _walls(rects)
     floor_cells = _floor_cells(rects)
@@ -313,7 +383,11 @@ def make_procedural_scene(
     ncols, nrows = int(np.ceil((hi[0] - lo[0]) / cell)), int(np.ceil((hi[1] - lo[1]) / cell))
     gx, gy = np.meshgrid(lo[0] + (np.arange(ncols) + 0.5) * cell, lo[1] + (np.arange(nrows) + 0.5) * cell)
     grid_xy = np.stack([gx.ravel(), gy.ravel()], 1)
-    room_d = _rect_sdf2(grid_xy, rects)
+    # The default shapes keep the rectangles' lower bound inside (a band of wall_margin along an L or U
+    # room's internal seam where no sequence starts), so that ARES-tiny's rooms stay as they were made; a
+    # suite's corridors meet its rooms at such seams, so it needs the exact distance to be walked through.
+    room_d = _segments_sdf2(grid_xy, rects, walls) if shape == "suite" else _rect_sdf2(grid_xy, rects)
+    corridor = _rect_sdf2(grid_xy, corridors) < 0 if len(corridors) else np.zeros(len(grid_xy), bool)
     floor_area = float((room_d < 0).sum() * cell**2)
     n_target = round(rng.uniform(*config.furniture_per_10m2) * floor_area / 10.0)
     occupied = np.zeros(len(grid_xy), bool)
@@ -339,8 +413,8 @@ def make_procedural_scene(
         foot = _oriented_sdf2(grid_xy, pos, half2, yaw)
         if (_rect_sdf2(pos[None], rects)[0] > -0.1) or np.any(foot[room_d >= -0.005] < 0):
             continue  # outside, or crossing a wall
-        if np.any(occupied & (foot < 0.35)):
-            continue  # too close to another piece: leave room to walk between them
+        if np.any((occupied | corridor) & (foot < 0.35)):
+            continue  # too close to another piece or in a corridor: leave room to walk
         occupied |= foot < 0
         material: Material = _MATERIAL[kind][int(rng.integers(0, len(_MATERIAL[kind])))]
         c, s = np.cos(yaw), np.sin(yaw)

@@ -7,12 +7,19 @@ two identical patches (tiled textures make SLAM jump between copies). Cells are 
 surface's metric size times a texel density (texels per metre), and packed into one square atlas
 by a shelf packer with a gutter against bleeding at lower mip levels.
 
+``textures="photos"`` (:func:`photo_texture`) draws surfaces from real photographs instead: the CC0 /
+public-domain images that ship inside the scikit-image wheel (:data:`PHOTOS`, listed with their sources and
+licences in every dataset.json that uses them). Brick, gravel and grass become walls, floors and fabric as
+mosaics of randomly cropped, flipped and turned tiles tinted by the surface's palette (no two tiles alike,
+so nothing repeats exactly); the colour photographs hang as framed pictures, on plain walls too.
+
 All randomness comes from a ``numpy.random.Generator``; cv2 is used only for deterministic resizes
 and drawing.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,6 +28,86 @@ import numpy as np
 
 Material = Literal["floor", "wall", "ceiling", "wood", "fabric", "painted"]
 MATERIALS: tuple[Material, ...] = ("floor", "wall", "ceiling", "wood", "fabric", "painted")
+Textures = Literal["noise", "photos"]
+
+
+@dataclass(frozen=True)
+class Photo:
+    """An image that ships inside the scikit-image wheel (``skimage.data.<name>()``)."""
+
+    name: str
+    metres: float
+    """What the image's width spans on a surface (surfaces) or at most (pictures)."""
+    source: str
+    licence: str
+    turns: bool = True
+    """Tiles may turn by 90 degrees (not bricks: their courses stay horizontal)."""
+    upright: int = 0
+    """Quarter turns that put the image upright (skimage's brick comes turned by 90 degrees)."""
+
+
+PHOTOS: dict[str, Photo] = {
+    "brick": Photo(
+        "brick",
+        1.6,
+        "skimage.data.brick (CC0Textures Bricks25, via scikit-image 0.26.0)",
+        "CC0-1.0",
+        turns=False,
+        upright=1,
+    ),
+    "gravel": Photo(
+        "gravel", 0.8, "skimage.data.gravel (CC0Textures Gravel04, via scikit-image 0.26.0)", "CC0-1.0"
+    ),
+    "grass": Photo(
+        "grass",
+        0.6,
+        "skimage.data.grass (DeviantArt linolafett Grass-01, via scikit-image 0.26.0)",
+        "CC0-1.0",
+    ),
+    "coffee": Photo(
+        "coffee",
+        0.7,
+        "skimage.data.coffee (Rachel Michetti, Pikolo Espresso Bar, via scikit-image)",
+        "CC0-1.0",
+    ),
+    "chelsea": Photo(
+        "chelsea", 0.6, "skimage.data.chelsea (Stefan van der Walt, via scikit-image)", "CC0-1.0"
+    ),
+    "astronaut": Photo(
+        "astronaut", 0.6, "skimage.data.astronaut (NASA Great Images, via scikit-image)", "public domain"
+    ),
+    "rocket": Photo("rocket", 0.8, "skimage.data.rocket (SpaceX Photos, via scikit-image)", "public domain"),
+}
+"""The photographs ``textures="photos"`` uses, with their sources and licences (scikit-image's data docs)."""
+_SURFACE_PHOTOS: dict[Material, tuple[str, ...]] = {
+    "floor": ("gravel", "grass"),
+    "wall": ("brick",),
+    "fabric": ("grass",),
+}
+_PICTURES = ("coffee", "chelsea", "astronaut", "rocket")
+
+
+def load_photo(name: str) -> np.ndarray:
+    """(H, W) uint8 (surfaces) or (H, W, 3) uint8 (pictures) from the scikit-image wheel (no download)."""
+    if name not in PHOTOS:
+        raise ValueError(f"no photo {name!r}; one of {', '.join(PHOTOS)}")
+    return _photo_cache(name)
+
+
+@functools.cache
+def _photo_cache(name: str) -> np.ndarray:
+    try:
+        from skimage import data
+    except ImportError as e:  # pragma: no cover - environment.txt installs it
+        raise ImportError("textures='photos' needs scikit-image (pip install -r environment.txt)") from e
+    img = np.ascontiguousarray(getattr(data, name)())
+    img.setflags(write=False)
+    return img
+
+
+def photo_credits() -> list[dict[str, str]]:
+    """What dataset.json records for a dataset with photo textures."""
+    return [{"image": p.name, "source": p.source, "licence": p.licence} for p in PHOTOS.values()]
 
 
 def value_noise(rng: np.random.Generator, height: int, width: int, base: float, octaves: int) -> np.ndarray:
@@ -144,6 +231,84 @@ def _draw_shapes(
             cv2.fillPoly(img, [pts.astype(np.int32)], colour)
 
 
+def _mosaic(
+    rng: np.random.Generator,
+    photo: np.ndarray,
+    height: int,
+    width: int,
+    tile: int,
+    turns: bool = True,
+    upright: int = 0,
+) -> np.ndarray:
+    """(H, W) float32 in [0, 1]: ``tile``-texel squares, each a random crop of ``photo`` resized to ``tile``,
+    turned ``upright`` quarter turns, then randomly flipped and turned (by a multiple of 90 degrees with
+    ``turns``, else by 0 or 180); grey levels stretched from the photo's 2-98 % range to [0, 1]."""
+    lo, hi = np.percentile(photo, [2, 98])
+    out = np.empty((height, width), np.float32)
+    ph, pw = photo.shape[:2]
+    crop = min(ph, pw) // 2
+    for y in range(0, height, tile):
+        for x in range(0, width, tile):
+            y0, x0 = int(rng.integers(0, ph - crop + 1)), int(rng.integers(0, pw - crop + 1))
+            t = cv2.resize(photo[y0 : y0 + crop, x0 : x0 + crop], (tile, tile), interpolation=cv2.INTER_AREA)
+            t = np.rot90(t, upright + (int(rng.integers(0, 4)) if turns else 2 * int(rng.integers(0, 2))))
+            if rng.random() < 0.5:
+                t = t[:, ::-1]
+            h, w = min(tile, height - y), min(tile, width - x)
+            out[y : y + h, x : x + w] = t[:h, :w]
+    return np.clip((out - lo) / max(hi - lo, 1.0), 0.0, 1.0)
+
+
+def _hang_pictures(rng: np.random.Generator, img: np.ndarray, tpm: float, per_m2: float) -> None:
+    """Framed colour photographs (:data:`_PICTURES`), sized in metres, drawn in place."""
+    h, w = img.shape[:2]
+    n = int(rng.poisson(per_m2 * (h / tpm) * (w / tpm)))
+    for _ in range(n):
+        name = _PICTURES[int(rng.integers(0, len(_PICTURES)))]
+        photo = load_photo(name)
+        side = rng.uniform(0.4, 1.0) * PHOTOS[name].metres * tpm
+        ph, pw = photo.shape[:2]
+        ww, hh = int(max(4, side)), int(max(4, side * ph / pw))
+        if ww + 4 >= w or hh + 4 >= h:
+            continue
+        x0, y0 = int(rng.integers(2, w - ww - 1)), int(rng.integers(2, h - hh - 1))
+        frame = max(1, int(0.02 * tpm))
+        colour = tuple(int(c) for c in rng.integers(0, 90, 3))
+        cv2.rectangle(img, (x0 - frame, y0 - frame), (x0 + ww + frame, y0 + hh + frame), colour, -1)
+        img[y0 : y0 + hh, x0 : x0 + ww] = cv2.resize(photo, (ww, hh), interpolation=cv2.INTER_AREA)
+
+
+def photo_texture(
+    rng: np.random.Generator,
+    height: int,
+    width: int,
+    material: Material,
+    texels_per_metre: float,
+    plain: bool = False,
+) -> np.ndarray:
+    """One surface's texture from photographs (module docstring), (H, W, 3) uint8. Walls, floors and fabric
+    are tinted photo mosaics; wood, painted surfaces and ceilings keep :func:`procedural_texture`'s noise
+    (no photo of them ships); walls, plain or not, get framed pictures."""
+    names = _SURFACE_PHOTOS.get(material, ())
+    if plain or not names:
+        img = procedural_texture(rng, height, width, material, texels_per_metre, plain=plain)
+        if material == "wall":
+            _hang_pictures(rng, img, texels_per_metre, per_m2=0.08 if plain else 0.04)
+        return img
+    pal = _palette(rng, material)
+    name = names[int(rng.integers(0, len(names)))]
+    photo = PHOTOS[name]
+    tile = max(4, round(photo.metres * texels_per_metre / 2))  # a crop of half the photo
+    gray = _mosaic(rng, load_photo(name), height, width, tile, photo.turns, photo.upright)
+    shade = value_noise(rng, height, width, max(4.0, 1.5 * texels_per_metre), 3)
+    img = pal[0] * (0.45 + 0.75 * gray[..., None])  # the photo's light and shade in the surface's colour
+    img *= 0.85 + 0.3 * shade[..., None]  # uneven light and dirt over metres
+    img = np.clip(img * 255.0, 0, 255).astype(np.uint8)
+    if material == "wall":
+        _hang_pictures(rng, img, texels_per_metre, per_m2=0.04)
+    return img
+
+
 @dataclass(frozen=True)
 class AtlasCell:
     """Where one surface's texture lives in the atlas (texels; row 0 = top of the image)."""
@@ -207,12 +372,17 @@ def build_atlas(
     min_cell: int = 8,
     gutter: int = 4,
     plain_walls: float = 0.0,
+    textures: Textures = "noise",
 ) -> Atlas:
     """One unique texture per surface of metric size ``extents_m[i] = (width, height)``; a share
-    ``plain_walls`` of the walls and ceilings is painted plain (``procedural_texture(plain=True)``).
+    ``plain_walls`` of the walls and ceilings is painted plain (``procedural_texture(plain=True)``);
+    ``textures`` "photos": :func:`photo_texture` instead of :func:`procedural_texture`.
 
     The density starts at ``texels_per_metre`` and is lowered by 10 % steps until all cells fit.
     """
+    if textures not in ("noise", "photos"):
+        raise ValueError(f"textures must be 'noise' or 'photos', got {textures!r}")
+    draw = photo_texture if textures == "photos" else procedural_texture
     extents_m = np.asarray(extents_m, dtype=np.float64).reshape(-1, 2)
     if len(extents_m) != len(materials):
         raise ValueError(f"{len(extents_m)} surfaces but {len(materials)} materials")
@@ -228,7 +398,7 @@ def build_atlas(
     image = np.zeros((atlas_size, atlas_size, 3), np.uint8)
     for cell, material in zip(cells, materials, strict=True):
         plain = plain_walls > 0 and material in ("wall", "ceiling") and rng.random() < plain_walls
-        tex = procedural_texture(rng, cell.height, cell.width, material, tpm, plain=plain)
+        tex = draw(rng, cell.height, cell.width, material, tpm, plain=plain)
         image[cell.y : cell.y + cell.height, cell.x : cell.x + cell.width] = tex
         # replicate the border into the gutter so lower mip levels do not bleed neighbours in
         g = gutter // 2

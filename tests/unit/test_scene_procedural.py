@@ -144,3 +144,73 @@ def test_shelf_packer_places_disjoint_cells_inside_the_atlas():
         occ[c.y : c.y + c.height, c.x : c.x + c.width] += 1
     assert occ.max() == 1
     assert pack_shelves(np.array([[2000, 10]]), 1024, gutter=4) is None
+
+
+def test_photo_textures_come_from_the_photographs_and_do_not_repeat():
+    """textures="photos": walls, floors and fabric are tinted mosaics of the scikit-image photographs (their
+    texture correlates with a photo's, no two surfaces or tiles alike); the room's geometry is unchanged."""
+    from egoego_lib.scene.texture import PHOTOS, _mosaic, load_photo, photo_credits
+
+    extents = np.array([[4.0, 2.5]] * 4 + [[3.0, 3.0]] * 2 + [[0.5, 0.5]] * 4)
+    materials = ["wall"] * 4 + ["floor"] * 2 + ["wood"] * 4
+    kw = dict(atlas_size=1024, texels_per_metre=100.0)
+    photos = build_atlas(np.random.default_rng(0), extents, materials, textures="photos", **kw)
+    again = build_atlas(np.random.default_rng(0), extents, materials, textures="photos", **kw)
+    noise = build_atlas(np.random.default_rng(0), extents, materials, **kw)
+    np.testing.assert_array_equal(photos.image, again.image)
+    crops = [photos.image[c.y : c.y + c.height, c.x : c.x + c.width].astype(np.float64) for c in photos.cells]
+    gray = [c.mean(-1).ravel() - c.mean() for c in crops]  # the pattern, not the tint
+    for i, j in [(a, b) for a in range(4) for b in range(a + 1, 4)] + [(4, 5)]:  # same-sized surfaces
+        a, b = gray[i], gray[j]
+        assert abs(a @ b) / np.sqrt((a @ a) * (b @ b)) < 0.5
+    assert all(np.abs(np.diff(c, axis=1)).mean() > 1.0 for c in crops)
+    assert not np.array_equal(photos.image, noise.image)
+    # a mosaic tile is a resized crop of the photo: its grey levels carry the brick's, not noise's, statistics
+    brick = load_photo("brick")
+    tile = _mosaic(np.random.default_rng(1), brick, 64, 128, 64)
+    assert tile.shape == (64, 128) and not np.allclose(tile[:, :64], tile[:, 64:])  # two different tiles
+    lo, hi = np.percentile(brick, [2, 98])
+    assert abs(tile.mean() - (brick.mean() - lo) / (hi - lo)) < 0.1
+    assert {c["licence"] for c in photo_credits()} <= {"CC0-1.0", "public domain"}
+    assert len(photo_credits()) == len(PHOTOS)
+    with pytest.raises(ValueError, match="no photo"):
+        load_photo("lena")
+    with pytest.raises(ValueError, match="textures"):
+        build_atlas(np.random.default_rng(0), extents, materials, textures="marble", **kw)  # type: ignore[arg-type]
+    a = make_procedural_scene(3, SMALL)
+    b = make_procedural_scene(3, replace(SMALL, textures="photos"))
+    np.testing.assert_array_equal(a.mesh.positions, b.mesh.positions)
+    assert not np.array_equal(a.mesh.atlas, b.mesh.atlas)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_suite_is_rooms_joined_by_clear_corridors_one_can_walk_through(seed):
+    """shape "suite": 2-3 rooms in a row and corridors between them; the walkable floor is one piece from
+    the first room to the last (no furniture in a corridor), longer than its widest room."""
+    from scipy import ndimage
+
+    from egoego_lib.scene.procedural import _footprint
+
+    cfg = replace(SMALL, shapes=("suite",))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5CE7E]))
+    rng.integers(0, 1)  # the shape draw, as make_procedural_scene does
+    rects, corridors = _footprint(rng, "suite", cfg)
+    assert len(corridors) in (1, 2) and len(rects) == 2 * len(corridors) + 1
+    scene = make_procedural_scene(seed, cfg)
+    assert scene.summary()["shape"] == "suite"
+    np.testing.assert_allclose(scene.summary()["footprint_rects"], rects, atol=1e-3)
+    labels, _ = ndimage.label(scene.floor.walkable)
+    sizes = np.bincount(labels.ravel())[1:]
+    main = labels == 1 + int(np.argmax(sizes))
+    rows, cols = np.nonzero(main)
+    extent = max(np.ptp(rows), np.ptp(cols)) * scene.floor.cell
+    length = max(np.ptp(rects[:, [0, 2]]), np.ptp(rects[:, [1, 3]]))
+    widest = max(r[2] - r[0] for r in rects[: len(rects) - len(corridors)])
+    assert extent > length - 1.2 and extent > widest + 1.0, (
+        f"one walkable piece of {extent:.1f} m of {length:.1f}"
+    )
+    assert sizes.max() > 0.9 * sizes.sum(), "rooms cut off from each other"
+    for piece in scene.summary()["furniture"]:
+        xy = np.array(piece["xy"])
+        inside = (corridors[:, :2] - 0.2 <= xy).all(1) & (xy <= corridors[:, 2:] + 0.2).all(1)
+        assert not inside.any(), f"{piece['kind']} stands in a corridor"
