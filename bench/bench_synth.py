@@ -6,6 +6,7 @@ back) on 2 cores; one 150-frame sequence (placement + render + encode, all files
     python bench/bench_synth.py                     # LP_NUM_THREADS=2 (llvmpipe threads)
     python bench/bench_synth.py --threads 1         # one rasteriser thread (next to training)
     python bench/bench_synth.py --camera clean      # sequences without the head-mounted camera effects
+    python bench/bench_synth.py --lens opencv:-0.3,0.08,0,0 --textures photos   # a barrel lens, photo textures
 
 Also printed: rendering frames/s with the camera effects (motion blur's subframes, auto-exposure, noise;
 ``egoego_lib.render.effects``), which the sequences of the default (head-mounted) camera pay.
@@ -38,13 +39,15 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--camera", choices=("head-mounted", "clean"), default="head-mounted")
+    parser.add_argument("--lens", default="pinhole", help="the camera's lens (egoego synth --lens)")
+    parser.add_argument("--textures", choices=("noise", "photos"), default="noise")
     add_no_fail_flag(parser)
     args = parser.parse_args()
     os.environ["LP_NUM_THREADS"] = str(args.threads)
 
     import numpy as np
 
-    from egoego_lib.render.camera import HeadCamera, camera_poses
+    from egoego_lib.render.camera import camera_poses
     from egoego_lib.render.effects import render_with_effects
     from egoego_lib.render.gl import Renderer
     from egoego_lib.scene.placement import Placer
@@ -56,11 +59,13 @@ def main() -> int:
     from egoego_lib.synth.walks import procedural_walk
 
     cores = len(os.sched_getaffinity(0))
-    config = SynthConfig(size=args.size, **camera_options(args.camera))
-    cam = HeadCamera(args.size, args.size)
+    config = SynthConfig(size=args.size, **camera_options(args.camera)).variant(
+        lens=args.lens, textures=args.textures
+    )
+    cam = config.render_camera  # wider than the frames for a distorted lens
 
     t0 = time.perf_counter()
-    scene = make_procedural_scene(args.seed)
+    scene = make_procedural_scene(args.seed, config.procedural)
     t_scene = time.perf_counter() - t0
     placer = Placer(scene, config.placement)
     rng = np.random.default_rng(args.seed)
@@ -129,6 +134,9 @@ def main() -> int:
     )
     print(
         f"scene: {scene.description['shape']}, {scene.mesh.num_triangles} triangles, atlas {scene.mesh.atlas.shape[0]}^2; built in {t_scene:.2f} s"
+    )
+    print(
+        f"lens {config.lens_model.spec()} (render {cam.width}x{cam.height}), textures {config.procedural.textures}"
     )
     print(f"{'measure':<64}{'value':>12}{'target':>12}  verdict")
     rows = [

@@ -15,16 +15,18 @@ Models (OpenCV's, with COLMAP's names in brackets), given as ``MODEL:c1,c2,...``
 * ``fisheye:k1,k2,k3,k4`` (OPENCV_FISHEYE): the equidistant (Kannala-Brandt) model of ``cv2.fisheye``.
 
 :func:`distort_frames` does the opposite (a pinhole render -> what the lens would record), for tests and for
-synthesizing distorted video with known intrinsics.
+synthesizing distorted video with known intrinsics (``egoego synth --lens``: :func:`render_fov_for` says how
+wide the pinhole render must be).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from jaxtyping import UInt8
+from jaxtyping import Float, UInt8
 
 from egoego_lib.slam.intrinsics import Intrinsics, IntrinsicsError
 
@@ -87,6 +89,19 @@ def _grid(w: int, h: int) -> Array:
     return np.stack([u, v], axis=-1).reshape(-1, 1, 2)
 
 
+def _border(w: int, h: int, n: int) -> Array:
+    """(4 n, 1, 2) pixels along the image border: top, bottom, left, right edges, ``n`` each."""
+    t = np.linspace(0, 1, n)
+    return np.concatenate(
+        [
+            np.stack([t * (w - 1), np.zeros(n)], 1),
+            np.stack([t * (w - 1), np.full(n, h - 1.0)], 1),
+            np.stack([np.zeros(n), t * (h - 1)], 1),
+            np.stack([np.full(n, w - 1.0), t * (h - 1)], 1),
+        ]
+    ).reshape(-1, 1, 2)
+
+
 def _undistort_points(px: Array, K: Intrinsics, lens: Lens) -> Array:
     """Distorted pixels (N, 1, 2) -> undistorted normalized coordinates (N, 2)."""
     import cv2
@@ -120,15 +135,7 @@ def undistorted_intrinsics(K: Intrinsics, lens: Lens, balance: float = 0.0) -> I
     w, h = K.width, K.height
     # The image border, undistorted: its innermost (balance 0) or outermost (1) extent along each axis.
     n = 64
-    t = np.linspace(0, 1, n)
-    border = np.concatenate(
-        [
-            np.stack([t * (w - 1), np.zeros(n)], 1),
-            np.stack([t * (w - 1), np.full(n, h - 1.0)], 1),
-            np.stack([np.zeros(n), t * (h - 1)], 1),
-            np.stack([np.full(n, w - 1.0), t * (h - 1)], 1),
-        ]
-    ).reshape(-1, 1, 2)
+    border = _border(w, h, n)
     xy = _undistort_points(border, K, lens).reshape(4, n, 2)
     inner = np.array([xy[2, :, 0].max(), xy[0, :, 1].max(), xy[3, :, 0].min(), xy[1, :, 1].min()])
     outer = np.array([xy[2, :, 0].min(), xy[0, :, 1].min(), xy[3, :, 0].max(), xy[1, :, 1].max()])
@@ -168,19 +175,70 @@ def undistort_frames(
     return out, K_new
 
 
-def distort_frames(
-    frames: UInt8[Array, "T H W 3"], K_render: Intrinsics, K: Intrinsics, lens: Lens
-) -> UInt8[Array, "T H W 3"]:
-    """What a ``lens`` camera with intrinsics ``K`` records, from pinhole renders with ``K_render`` (render
-    wide enough that every distorted pixel's ray is inside the render)."""
-    import cv2
+def render_fov_for(K: Intrinsics, lens: Lens, margin: float = 1.02) -> float:
+    """Field of view (degrees) of a square, centred pinhole render that holds every ray a ``lens`` camera
+    with intrinsics ``K`` records (the undistorted image border's outermost extent, times ``margin``)."""
+    if lens.is_pinhole:
+        return max(K.fov_y_deg, float(np.degrees(2.0 * np.arctan(K.width / (2.0 * K.fx)))))
+    border = _border(K.width, K.height, 64)
+    xy = _undistort_points(border, K, lens)
+    half = float(np.abs(xy).max()) * margin
+    fov = float(np.degrees(2.0 * np.arctan(half)))
+    # rays at or past 90 degrees from the axis have no pinhole image: the undistortion does not come back
+    back = _distort_normalized(xy, K, lens)
+    if not (np.isfinite(fov) and fov < 170.0 and np.abs(back - border.reshape(-1, 2)).max() < 0.5):
+        raise IntrinsicsError(
+            f"the {lens.spec()} lens is too wide for one pinhole render: its image border has rays at or "
+            "past 90 degrees from the axis, or more than 170 degrees across; use a narrower fov or smaller "
+            "coefficients"
+        )
+    return fov
 
+
+@functools.lru_cache(maxsize=8)
+def distortion_maps(K_render: Intrinsics, K: Intrinsics, lens: Lens) -> tuple[Array, Array]:
+    """``cv2.remap`` maps: for each pixel of the ``lens`` camera (intrinsics ``K``), where to sample a pinhole
+    render with ``K_render`` (the inverse of :func:`undistort_maps`). Computed once per cameras and lens
+    (read-only arrays; a dataset's sequences all share them)."""
     w, h = K.width, K.height
     xy = _undistort_points(_grid(w, h), K, lens)
     src = (xy * [K_render.fx, K_render.fy] + [K_render.cx, K_render.cy]).reshape(h, w, 2).astype(np.float32)
-    out = np.empty((len(frames), h, w, 3), np.uint8)
+    mx, my = np.ascontiguousarray(src[..., 0]), np.ascontiguousarray(src[..., 1])
+    mx.setflags(write=False)
+    my.setflags(write=False)
+    return mx, my
+
+
+def distort_frames(
+    frames: UInt8[Array, "T H W 3"],
+    K_render: Intrinsics,
+    K: Intrinsics,
+    lens: Lens,
+    maps: tuple[Array, Array] | None = None,
+) -> UInt8[Array, "T H W 3"]:
+    """What a ``lens`` camera with intrinsics ``K`` records, from pinhole renders with ``K_render`` (render
+    wide enough that every distorted pixel's ray is inside the render: :func:`render_fov_for`). ``maps``:
+    :func:`distortion_maps` (cached), when the caller already has them."""
+    import cv2
+
+    mx, my = maps if maps is not None else distortion_maps(K_render, K, lens)
+    out = np.empty((len(frames), K.height, K.width, 3), np.uint8)
     for i, f in enumerate(frames):
-        out[i] = cv2.remap(f, src[..., 0], src[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        out[i] = cv2.remap(f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    return out
+
+
+def distort_depth(depth: Float[Array, "T H W"], maps: tuple[Array, Array]) -> Float[Array, "T H W"]:
+    """Depth maps through the same lens as :func:`distort_frames` (nearest sample: depth is not blended
+    across edges)."""
+    import cv2
+
+    mx, my = maps
+    out = np.empty((len(depth), *mx.shape), np.float32)
+    for i, d in enumerate(depth):
+        out[i] = cv2.remap(
+            np.asarray(d, np.float32), mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT
+        )
     return out
 
 
@@ -194,7 +252,10 @@ def with_lens_note(K: Intrinsics, lens: Lens, K_new: Intrinsics) -> str:
 
 __all__ = [
     "Lens",
+    "distort_depth",
     "distort_frames",
+    "distortion_maps",
+    "render_fov_for",
     "undistort_frames",
     "undistort_maps",
     "undistorted_intrinsics",

@@ -24,6 +24,8 @@ from egoego_lib.progress import tqdm
 from egoego_lib.render.effects import CameraEffects
 from egoego_lib.render.gl import Renderer
 from egoego_lib.scene.placement import Placer
+from egoego_lib.scene.procedural import RoomShape
+from egoego_lib.scene.texture import Textures, photo_credits
 from egoego_lib.synth.config import SynthConfig, UpAxis
 from egoego_lib.synth.dataset import (
     Plan,
@@ -90,7 +92,8 @@ def _git_revision() -> str | None:
 
 
 def _dataset_json(plan: Plan, config: SynthConfig, motions: Path) -> dict[str, Any]:
-    return {
+    photos = {"texture_sources": photo_credits()} if config.procedural.textures == "photos" else {}
+    return photos | {
         "format": FORMAT,
         "config": config.to_json(),
         "config_digest": config.digest,
@@ -197,7 +200,7 @@ def synthesize(
                 scene = build_scene(spec, config)
                 ctx = SceneContext(spec, scene, Placer(scene, config.placement))
                 if renderer is None:
-                    renderer = Renderer(config.camera)
+                    renderer = Renderer(config.render_camera)
                     extra_meta["renderer"] = renderer.ctx.info.get("GL_RENDERER", "unknown")
                     extra_meta["versions"] = _versions()
                 renderer.set_scene(scene.mesh)
@@ -281,6 +284,9 @@ def synth_command(
     exposure_ms: float | None = None,
     noise: float | None = None,
     crf: int | None = None,
+    lens: str = "pinhole",
+    textures: Textures = "noise",
+    room_shapes: tuple[RoomShape, ...] = ("rectangle", "l_shape", "u_shape"),
     progress: bool = True,
 ) -> dict[str, Any]:
     """Make an ARES-style synthetic dataset: motions placed in scenes, rendered from the head.
@@ -312,6 +318,14 @@ def synth_command(
         noise: sensor read noise, linear share of full scale (default 0.01 for head-mounted; 0 = none,
             photon noise off too).
         crf: x264 constant rate factor (default 23 head-mounted, 18 clean).
+        lens: the camera's lens, "pinhole", "opencv:k1,k2,p1,p2[,k3]" or "fisheye:k1,k2,k3,k4" (OpenCV's
+            models, for the intrinsics of --size and --fov-deg; e.g. opencv:-0.3,0.08,0,0 a GoPro-like
+            barrel); camera.json records it and SLAM undistorts with it.
+        textures: procedural rooms' surfaces: "noise" (random value noise and shapes) or "photos" (walls,
+            floors and fabric from the CC0 / public-domain photographs inside scikit-image, framed
+            pictures on the walls; dataset.json lists their sources and licences).
+        room_shapes: procedural rooms' footprints to draw from: rectangle, l_shape, u_shape, and suite
+            (2-3 rooms joined by corridors, for longer walks).
         progress: show a progress bar.
     """
     base = SynthConfig()
@@ -333,6 +347,8 @@ def synth_command(
             flow=flow,
             skip_short=skip_short,
             placement=replace(base.placement, window=window),
+            procedural=replace(base.procedural, textures=textures, shapes=tuple(room_shapes)),
+            lens=lens,
             **camera_options(camera, exposure_ms, noise, crf),
         )
     except ValueError as e:

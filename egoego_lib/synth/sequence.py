@@ -6,7 +6,8 @@ Files of a sequence folder (DESIGN.md's contract):
 * ``depth.npz``: ``depth_mm`` (T, H, W) uint16 millimetres along the optical axis (0 = nothing);
 * ``flow.npz`` (optional): ``flow`` (T-1, H, W, 2) float16 forward flow in pixels (NaN = undefined);
 * ``motion.npz``: ground truth in the native :class:`MotionClip` format, in the scene's world frame;
-* ``camera.json``: intrinsics, ``T_head_cam``, image size, fps, the OpenCV axis convention;
+* ``camera.json``: intrinsics, ``T_head_cam``, image size, fps, the OpenCV axis convention, and ``lens``
+  (``MODEL:c1,...``) when the video was recorded through a distorted lens (``SynthConfig.lens``; depth too);
 * ``camera_trajectory.npz``: ``T_world_cam`` (T, 4, 4) plus DESIGN.md's trajectory fields;
 * ``scene.json``: scene facts, seeds, the source clip and frame range, placement and cut;
 * ``meta.json``: the manifest row, config digest, renderer and versions (written last).
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,8 @@ from egoego_lib.scene.base import Scene
 from egoego_lib.scene.mesh_scene import load_scene_file
 from egoego_lib.scene.placement import Placement, Placer
 from egoego_lib.scene.procedural import make_procedural_scene
+from egoego_lib.slam.intrinsics import Intrinsics
+from egoego_lib.slam.lens import Lens, distort_depth, distort_frames, distortion_maps, undistort_frames
 from egoego_lib.synth.config import SynthConfig
 from egoego_lib.synth.dataset import SceneSpec, WorkUnit, write_json_atomic
 
@@ -116,7 +119,7 @@ def write_sequence(
         frames = render_with_effects(
             renderer, T_world_cam, placed.fps, config.effects, effects_rng(config, unit), camera.fy, effects
         )
-        for rgb, depth in frames:
+        for rgb, depth in through_lens(frames, config):
             video.write(rgb)
             depths.append(depth)
     depth = np.concatenate(depths)
@@ -131,6 +134,8 @@ def write_sequence(
         "frames": placed.num_frames,
         "trajectory": "camera_trajectory.npz",
     }
+    if not config.lens_model.is_pinhole:  # load_input undistorts the video with it
+        cam_json["lens"] = config.lens_model.spec()
     write_json_atomic(folder / "camera.json", cam_json)
     body = ctx.placer.body
     write_json_atomic(
@@ -192,6 +197,22 @@ def write_sequence(
     return row
 
 
+def through_lens(
+    batches: Iterable[tuple[np.ndarray, np.ndarray]], config: SynthConfig
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Rendered (rgb, depth) batches of ``config.render_camera`` as ``config.camera`` with its lens records
+    them (unchanged for a pinhole lens). The camera effects ran on the render, so blur and exposure are
+    optical, as they should be; the sensor noise goes through the remap too (slightly smoothed)."""
+    lens = config.lens_model
+    if lens.is_pinhole:
+        yield from batches
+        return
+    K_render = Intrinsics.from_camera_json(config.render_camera.to_json())
+    maps = distortion_maps(K_render, config.intrinsics, lens)
+    for rgb, depth in batches:
+        yield distort_frames(rgb, K_render, config.intrinsics, lens, maps), distort_depth(depth, maps)
+
+
 def remove_tree(path: Path) -> None:
     if path.exists():
         shutil.rmtree(path)
@@ -210,6 +231,18 @@ class SequenceData:
     """(T, 4, 4) camera poses in the scene's world frame."""
     scene: dict[str, Any]
     """scene.json."""
+    lens: str | None = None
+    """camera.json's lens (``MODEL:c1,...``) when the video was recorded through a distorted one."""
+
+    def pinhole_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """((T, H, W, 3) uint8 frames, (3, 3) K) as a pinhole camera sees them: the video undistorted
+        with camera.json's lens (as :func:`egoego_lib.slam.load_input` does), or as it is."""
+        frames = self.frames()
+        if self.lens is None:
+            return frames, self.camera.K
+        K = Intrinsics.from_camera_json(self.camera.to_json())
+        out, K_new = undistort_frames(frames, K, Lens.parse(self.lens))
+        return out, K_new.K
 
     def frames(self) -> np.ndarray:
         """(T, H, W, 3) uint8 decoded video."""
@@ -235,6 +268,7 @@ def load_sequence(folder: str | Path) -> SequenceData:
         T_head_cam=np.asarray(cam["T_head_cam"]),
         T_world_cam=T_world_cam,
         scene=json.loads((folder / "scene.json").read_text()),
+        lens=cam.get("lens"),
     )
 
 
@@ -244,29 +278,32 @@ def rerender(
     config: SynthConfig,
     effects: CameraEffects,
     seed: int = 0,
+    frames: slice = slice(None),
 ) -> tuple[np.ndarray, EffectsRecord]:
     """A written sequence rendered again from its camera track with other camera ``effects`` (e.g.
-    ``CameraEffects.clean()`` beside the head-mounted video it has): ``(T, H, W, 3)`` uint8 frames (not
-    compressed) and what the effects did. ``specs``: the plan's scenes (``make_plan(...).scenes``)."""
+    ``CameraEffects.clean()`` beside the head-mounted video it has) through ``config.lens`` (which may differ
+    from the lens it was recorded with): ``(T, H, W, 3)`` uint8 frames (not compressed) and what the effects
+    did. ``specs``: the plan's scenes (``make_plan(...).scenes``). ``frames``: only these camera poses (the
+    effects' exposure loop and blur then see only them)."""
     by_id = {s.scene_id: s for s in specs}
     scene_id = seq.scene["scene_id"]
     if scene_id not in by_id:
         raise ValueError(f"{seq.folder}: scene {scene_id!r} is not in the plan's scenes {sorted(by_id)}")
     scene = build_scene(by_id[scene_id], config)
-    renderer = Renderer(seq.camera)
+    renderer = Renderer(config.render_camera)
     try:
         renderer.set_scene(scene.mesh)
         record = EffectsRecord([], [])
         batches = render_with_effects(
             renderer,
-            seq.T_world_cam,
+            seq.T_world_cam[frames],
             seq.motion.fps,
             effects,
             np.random.default_rng(seed),
             seq.camera.fy,
             record,
         )
-        frames = np.concatenate([rgb for rgb, _ in batches])
+        rgb = np.concatenate([rgb for rgb, _ in through_lens(batches, config)])
     finally:
         renderer.release()
-    return frames, record
+    return rgb, record

@@ -57,7 +57,8 @@ def sequence_features(
         with np.load(path, allow_pickle=False) as d:
             return d["features"]
     seq = load_sequence(folder / "sequences" / sequence_id)
-    feats = flow_features(seq.frames(), seq.camera.K, config)
+    frames, K = seq.pinhole_frames()  # undistorted with camera.json's lens, as SLAM's input
+    feats = flow_features(frames, K, config)
     if cache:
         with atomic_write(path, "wb") as f:
             np.savez(f, features=feats)

@@ -251,3 +251,67 @@ def test_bad_inputs_name_the_file(motions, dataset, tmp_path):
         )
     with pytest.raises(SynthInputError, match="shard"):
         synth_command(motions, tmp_path / "o6", shard="2/2", progress=False)
+
+
+BARREL = "opencv:-0.3,0.08,0.0,0.0"
+
+
+def test_a_lens_records_wider_distorted_frames_that_slam_undistorts(motions, tmp_path):
+    """--lens: every pixel of the distorted video and depth shows what the pinhole render shows along the same
+    ray (the corners see past the pinhole frame's edge); camera.json records the lens, so load_input and the
+    flow features undistort with it; a pinhole config keeps its digest."""
+    from egoego_lib.slam import load_input
+    from egoego_lib.slam.intrinsics import Intrinsics
+    from egoego_lib.slam.lens import Lens, _grid, _undistort_points
+
+    assert "lens" not in CONFIG.to_json(), "datasets from before the lens keep their digest"
+    clean = replace(CONFIG, **camera_options("clean"), scenes=1, test_fraction=0.0)
+    wide = replace(clean, lens=BARREL)
+    assert wide.render_camera.width > wide.camera.width and wide.render_camera.fy == pytest.approx(32.0)
+    for root, cfg in ((tmp_path / "pin", clean), (tmp_path / "lens", wide)):
+        synthesize(motions, root, cfg, progress=False)
+    row = load_manifest(tmp_path / "lens")[0]
+    pin, lens = (load_sequence(tmp_path / n / row["path"]) for n in ("pin", "lens"))
+    cam = json.loads((lens.folder / "camera.json").read_text())
+    assert cam["lens"] == Lens.parse(BARREL).spec() and cam["fx"] == pytest.approx(32.0)
+    assert json.loads((tmp_path / "lens" / "dataset.json").read_text())["config"]["lens"] == BARREL
+    assert lens.frames().shape == pin.frames().shape and lens.depth().shape == pin.depth().shape
+    # where each lens pixel's ray meets the pinhole image
+    K = Intrinsics.from_fov(90.0, 64, 64)
+    xy = _undistort_points(_grid(64, 64), K, Lens.parse(BARREL)).reshape(64, 64, 2)
+    uv = np.rint(xy * 32.0 + 31.5).astype(int)
+    inside = ((uv >= 0) & (uv < 64)).all(-1)
+    assert 0.3 < inside.mean() < 0.95, "the barrel lens sees past the pinhole frame at its corners"
+    d_pin, d_lens = pin.depth(), lens.depth()
+    sampled = d_pin[:, uv[..., 1].clip(0, 63), uv[..., 0].clip(0, 63)]
+    err = np.abs(sampled - d_lens)[:, inside]
+    assert np.median(err) < 0.01 and np.mean(err < 0.05) > 0.95, (np.median(err), np.mean(err < 0.05))
+    assert np.abs(d_lens[:, 32, 32] - d_pin[:, 32, 32]).max() < 0.02  # the centre is not moved
+    inp = load_input(lens.folder)
+    assert inp.lens == cam["lens"] and inp.frames.shape[1:3] == (64, 64)
+    frames, K_new = lens.pinhole_frames()
+    assert frames.shape == lens.frames().shape and K_new[0, 0] == pytest.approx(inp.intrinsics.fx)
+    with pytest.raises(SynthInputError, match="lens"):
+        synth_command(motions, tmp_path / "bad", lens="opencv:-0.3", progress=False)
+    with pytest.raises(SynthInputError, match="flow"):
+        synth_command(motions, tmp_path / "bad", lens=BARREL, flow=True, progress=False)
+
+
+def test_photo_textures_are_recorded_with_their_licences(motions, tmp_path):
+    """--textures photos: the same placements in rooms surfaced with the scikit-image photographs;
+    dataset.json lists every photograph's source and licence (a noise dataset lists none)."""
+    synth_command(motions, tmp_path / "photos", scenes=1, size=64, textures="photos", progress=False)
+    info = json.loads((tmp_path / "photos" / "dataset.json").read_text())
+    assert info["config"]["procedural"]["textures"] == "photos"
+    names = {t["image"] for t in info["texture_sources"]}
+    assert {"brick", "gravel", "coffee"} <= names and all(t["licence"] for t in info["texture_sources"])
+    synth_command(motions, tmp_path / "noise", scenes=1, size=64, progress=False)
+    plain = json.loads((tmp_path / "noise" / "dataset.json").read_text())
+    assert "texture_sources" not in plain and "textures" not in plain["config"]["procedural"]
+    rows = load_manifest(tmp_path / "photos")
+    assert [r["id"] for r in rows] == [r["id"] for r in load_manifest(tmp_path / "noise")]
+    a, b = (load_sequence(tmp_path / n / rows[0]["path"]) for n in ("photos", "noise"))
+    np.testing.assert_array_equal(a.T_world_cam, b.T_world_cam)
+    assert np.abs(a.frames().astype(float) - b.frames()).mean() > 5.0
+    with pytest.raises(SynthInputError, match="textures"):
+        synth_command(motions, tmp_path / "bad", textures="marble", progress=False)  # type: ignore[arg-type]

@@ -10,8 +10,12 @@ from egoego_lib.slam.intrinsics import Intrinsics, IntrinsicsError
 from egoego_lib.slam.lens import (
     Lens,
     _distort_normalized,
+    _grid,
     _undistort_points,
+    distort_depth,
     distort_frames,
+    distortion_maps,
+    render_fov_for,
     undistort_frames,
     undistorted_intrinsics,
 )
@@ -91,3 +95,29 @@ def test_balance_one_keeps_the_whole_view_with_a_shorter_focal_length():
     assert undistorted_intrinsics(K, Lens(), 0.0) == K  # a pinhole camera is left alone
     with pytest.raises(IntrinsicsError, match="balance"):
         undistorted_intrinsics(K, lens, 1.5)
+
+
+@pytest.mark.parametrize("lens", LENSES, ids=lambda x: x.model)
+def test_render_fov_holds_every_ray_the_lens_records(lens):
+    """The synthesizer's pinhole render (render_fov_for) is wide enough: every pixel of the lens image maps
+    inside it; a pinhole needs its own field of view; a lens past 170 degrees is refused."""
+    K = pinhole(90.0)
+    assert render_fov_for(K, Lens("pinhole")) == pytest.approx(90.0)
+    fov = render_fov_for(K, lens)
+    half = np.tan(np.radians(fov) / 2.0)
+    xy = _undistort_points(_grid(W, H), K, lens)  # every pixel of the lens image
+    assert np.abs(xy).max() < half < np.abs(xy).max() * 1.03
+    K_render = pinhole(fov, 2 * W, 2 * H)
+    mx, my = distortion_maps(K_render, K, lens)
+    assert (
+        mx.shape == (H, W)
+        and 0 <= mx.min()
+        and mx.max() <= 2 * W - 1
+        and 0 <= my.min()
+        and my.max() <= 2 * H - 1
+    )
+    depth = np.broadcast_to(np.arange(2 * W, dtype=np.float32)[None, None], (1, 2 * H, 2 * W))
+    out = distort_depth(depth, (mx, my))
+    np.testing.assert_array_equal(out[0], np.rint(mx).astype(np.float32))  # nearest, never blended
+    with pytest.raises(IntrinsicsError, match="too wide"):
+        render_fov_for(pinhole(120.0), Lens("fisheye", (0.3, 0.1, 0.0, 0.0)))
