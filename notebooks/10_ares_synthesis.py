@@ -48,8 +48,9 @@ from egoego_lib.motion import MotionClip
 from egoego_lib.paths import resolve
 from egoego_lib.render import flow_from_depth, image_grid, render_preview
 from egoego_lib.render.effects import CameraEffects
-from egoego_lib.scene import Placer, capsule_body
+from egoego_lib.scene import Placer, ProceduralSceneConfig, capsule_body
 from egoego_lib.scene.body import OFFICIAL_PENETRATION_THRESHOLD, SMPL_NUM_VERTICES, SMPL_SURFACE_AREA
+from egoego_lib.slam.lens import undistort_frames
 from egoego_lib.synth import (
     SynthConfig,
     build_report,
@@ -78,6 +79,8 @@ shard = "0/1"
 skip_short = True  # DeepMimic loops shorter than 80 frames become rejects, not errors
 grid_frames = 12
 camera = "head-mounted"  # or "clean": the renderer's frames without blur, exposure changes or noise
+lens = "pinhole"  # the camera's lens, e.g. "opencv:-0.3,0.08,0,0" (a GoPro-like barrel)
+textures = "noise"  # or "photos": walls, floors and fabric from the photographs inside scikit-image
 
 # %%
 out = resolve(out_dir)
@@ -90,6 +93,8 @@ config = SynthConfig(
     size=size,
     copies=copies,
     skip_short=skip_short,
+    lens=lens,
+    procedural=ProceduralSceneConfig(textures=textures),
     **camera_options(camera),
 )
 plan = make_plan(resolve(motions_dir), config)
@@ -228,7 +233,7 @@ ax[1].imshow(depth[pick[3]], cmap="magma")
 ax[1].set_title("depth (m)")
 flow = flow_from_depth(depth[pick[3]], seq.T_world_cam[pick[3]], seq.T_world_cam[pick[3] + 1], seq.camera.K)
 ax[2].imshow(np.linalg.norm(flow, axis=-1), cmap="viridis")
-ax[2].set_title("ground-truth flow to the next frame (px)")
+ax[2].set_title("ground-truth flow to the next frame (px)" + ("" if seq.lens is None else ", pinhole model"))
 for a in ax:
     a.axis("off")
 figs.show(fig, "ego_depth_flow")
@@ -285,6 +290,55 @@ print(
     f"mean |clean - video| {effects_diff:.1f} grey levels; gain {gains.min():.2f}-{gains.max():.2f}; "
     f"blur up to {blur_px.max():.1f} px (mean {blur_px.mean():.1f})"
 )
+
+# %% [markdown]
+# ### A wide lens, and photographs on the walls
+#
+# Head-mounted cameras are wide and distorted (GoPro, Aria), not pinholes. With `lens` (`egoego synth
+# --lens opencv:k1,k2,p1,p2` or `fisheye:k1,k2,k3,k4`) the generator renders a wider pinhole image at the
+# same focal length and remaps it through the lens, frames and depth alike, and camera.json records the
+# lens; SLAM (`load_input`) and HeadNet's flow features then undistort the video with it, as they do for a
+# user's video given `--lens`. Below: the same frame clean through a pinhole, through a barrel lens (straight
+# lines bend, the corners see more), and undistorted again (what SLAM is given: straight lines, a narrower
+# view without black borders). ARES-tiny stays pinhole so that the trained stage-1 models and the measured
+# tables stay comparable; undistortion with the true coefficients leaves only the remap's resampling.
+#
+# Last panel: the same room with `textures = "photos"` (`egoego synth --textures photos`): walls, floors and
+# fabric from the CC0 and public-domain photographs inside the scikit-image wheel (brick, gravel, grass),
+# mosaics of randomly cropped and flipped tiles in the surface's colours, with framed photographs on the
+# walls; dataset.json lists each photograph's source and licence. The geometry is the same room.
+
+# %%
+barrel = config.variant(lens=lens if lens != "pinhole" else "opencv:-0.3,0.08,0.0,0.0")
+k = len(frames) // 2
+one = slice(k, k + 1)  # render that frame only
+pin_frame = rerender(seq, plan.scenes, barrel.variant(lens="pinhole"), CameraEffects.clean(), frames=one)[0][
+    0
+]
+lens_frame = rerender(seq, plan.scenes, barrel, CameraEffects.clean(), frames=one)[0]
+undistorted, K_und = undistort_frames(lens_frame, barrel.intrinsics, barrel.lens_model)
+other = "noise" if textures == "photos" else "photos"
+photo_cfg = config.variant(textures=other)
+photo_frame = rerender(seq, plan.scenes, photo_cfg, CameraEffects.clean(), frames=one)[0][0]
+fig, ax = plt.subplots(1, 4, figsize=(16, 4.3), layout="constrained")
+for a, (name, img) in zip(
+    ax,
+    (
+        (f"pinhole, {config.fov_deg:g} deg", pin_frame),
+        (f"{barrel.lens_model.spec()} lens", lens_frame[0]),
+        (f"undistorted for SLAM ({K_und.fov_y_deg:.0f} deg)", undistorted[0]),
+        (f"pinhole, textures={other!r}", photo_frame),
+    ),
+    strict=True,
+):
+    a.imshow(img)
+    a.set_title(name, fontsize=9)
+    a.set_xticks([])
+    a.set_yticks([])
+fig.suptitle(
+    f"{seq.motion.name}, frame {k}: the render is {barrel.render_camera.width} px wide before the lens"
+)
+figs.show(fig, "lens")
 
 # %% [markdown]
 # ## 5. The third-person view (as the paper's Fig. 4)
@@ -430,6 +484,13 @@ assert np.all(trace[: pl["kept_frames"]] <= pl["penetration_threshold"])
 assert abs(pl["penetration_threshold"] - body.penetration_threshold()) < 1e-9, "the threshold as printed"
 assert frames.shape == (seq.motion.num_frames, size, size, 3)
 assert clean_frames.shape == frames.shape
+assert lens_frame.shape[1:] == pin_frame.shape and undistorted.shape == lens_frame.shape
+assert np.abs(photo_frame / 1.0 - pin_frame).mean() > 5.0, "other textures, same view"
+c = slice(size // 2 - 4, size // 2 + 4)  # the lens leaves the centre where it is and bends the rest
+assert (
+    np.abs(lens_frame[0][c, c] / 1.0 - pin_frame[c, c]).mean()
+    < np.abs(lens_frame[0] / 1.0 - pin_frame).mean()
+)
 # Even the clean camera's frames pass through x264, so they differ a little from the render; the
 # head-mounted camera's by far more (noise alone is several grey levels).
 assert (effects_diff > 3.0) == config.effects.any, effects_diff
