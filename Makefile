@@ -51,11 +51,24 @@ lint: $(STAMP)
 browser:
 	bash scripts/install_browser.sh
 
+## Two workers, one test file each at a time, one torch thread each (two cores, no oversubscription).
 unit: $(STAMP) browser
-	$(VENV)/bin/pytest -q -rs tests
+	OMP_NUM_THREADS=1 $(VENV)/bin/pytest -q -rs -n 2 --dist loadfile tests
 
+## Two streams on the two cores, one torch thread each: notebook 50 (it trains the four stage-2 models)
+## beside 00-40 (ARES-tiny, SLAM, GravityNet, HeadNet); then 55, 60 and 70 on both cores (they read what both
+## streams made). Shared runs and datasets are made once (file locks). The slowest cells are listed.
+NBVAL := $(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider --durations=8
+NB_SOLO := notebooks/50_diffusion.ipynb
+NB_AFTER := notebooks/55_pipeline.ipynb notebooks/60_tables.ipynb notebooks/70_human_study.ipynb
+NB_REST := $(filter-out $(NB_SOLO) $(NB_AFTER),$(sort $(wildcard notebooks/[0-9]*.ipynb)))
 notebooks: $(STAMP)
-	$(VENV)/bin/pytest -q --nbval-lax -p no:cacheprovider notebooks/
+	@mkdir -p outputs/test
+	@OMP_NUM_THREADS=1 $(NBVAL) $(NB_SOLO) > outputs/test/nbval_solo.log 2>&1 & solo=$$!; \
+	OMP_NUM_THREADS=1 $(NBVAL) $(NB_REST); rest=$$?; \
+	wait $$solo; solo_rc=$$?; echo "--- $(NB_SOLO) (ran beside the above) ---"; cat outputs/test/nbval_solo.log; \
+	test $$rest -eq 0 -a $$solo_rc -eq 0
+	$(NBVAL) $(NB_AFTER)
 
 ## Optional, not part of `make test`: Blender imports an exported BVH and GLB headless and finds the same joint
 ## positions (needs the Debian packages blender and python3-numpy).

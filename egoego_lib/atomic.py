@@ -2,12 +2,13 @@
 
 A crash (or SIGKILL) never leaves a half-written file under the final name, so a reader either
 sees the previous version or the complete new one. Files get the usual mode (``0666 & ~umask``),
-not ``mkstemp``'s 0600.
+not ``mkstemp``'s 0600. :func:`file_lock` serializes processes that would make the same artifact.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import math
 import os
@@ -84,6 +85,20 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     with atomic_write(path) as f:
         f.write(text)
     return Path(path)
+
+
+@contextlib.contextmanager
+def file_lock(path: str | Path) -> Iterator[None]:
+    """An exclusive advisory lock on ``path`` (created if missing) for the ``with`` block: a second process
+    that asks for it waits until the first leaves, then finds what the first made."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def write_jsonl_atomic(path: str | Path, rows: Iterable[dict[str, Any]]) -> Path:

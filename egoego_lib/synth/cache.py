@@ -18,16 +18,14 @@ interrupted build continues where it stopped.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from egoego_lib.atomic import write_json_atomic
+from egoego_lib.atomic import file_lock, write_json_atomic
 from egoego_lib.paths import OUTPUTS, resolve
 from egoego_lib.synth.config import SynthConfig
 from egoego_lib.synth.dataset import SynthInputError, list_motions, make_plan
@@ -63,17 +61,6 @@ def dataset_cache_dir(motions_dir: str | Path, config: SynthConfig, root: str | 
     return resolve(root or ARES_CACHE) / dataset_fingerprint(motions_dir, config)
 
 
-@contextmanager
-def _locked(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
 def ensure_dataset(
     motions_dir: str | Path,
     config: SynthConfig,
@@ -100,7 +87,7 @@ def ensure_dataset(
                 f"{fingerprint}): give another folder, or the settings it was made with"
             )
         return folder
-    with _locked(folder.parent / f".{folder.name}.lock"):
+    with file_lock(folder.parent / f".{folder.name}.lock"):
         if (folder / COMPLETE).is_file():  # another process finished it while we waited
             return folder
         t0 = time.perf_counter()

@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 
 import tyro
 
-from egoego_lib.atomic import dumps_strict
+from egoego_lib.atomic import dumps_strict, file_lock
 from egoego_lib.errors import UserError, check_writable_dir
 from egoego_lib.models import ModelKind, model_preset
 from egoego_lib.models.configs import stage2_velocity_weight
@@ -227,11 +227,16 @@ def cached_run_dir(config: TrainConfig, root: str | Path = RUNS) -> tuple[Path, 
 
 def cached_run(config: TrainConfig, root: str | Path = RUNS, progress: bool = True) -> Path:
     """The run folder of ``config`` under ``root`` (``<model>-<hash of config and data>``), trained (or
-    finished) first if it is missing or incomplete; a completed run is reused as is."""
+    finished) first if it is missing or incomplete; a completed run is reused as is. Two processes that ask
+    for the same run (two notebooks, parallel test workers) train it once: the second waits for the first."""
     run_dir, complete = cached_run_dir(config, root)
     if complete:
         return run_dir
-    result: TrainResult = train(config, run_dir, progress=progress)
+    with file_lock(run_dir.parent / f".{run_dir.name}.lock"):
+        run_dir, complete = cached_run_dir(config, root)
+        if complete:
+            return run_dir
+        result: TrainResult = train(config, run_dir, progress=progress)
     return result.run_dir
 
 

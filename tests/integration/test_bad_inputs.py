@@ -360,11 +360,16 @@ def synth_out_is_a_file(tmp, mp):
     return result, lambda: None if (tmp / "ds").read_text() == "mine" else pytest.fail("file overwritten")
 
 
+# data_tiny's clips and a small pool: the profile's real-SLAM tracks would synthesize and map ARES-tiny first
+DATA_TINY_TRAIN = f"{Path(__file__).resolve().parents[2] / 'data_tiny'}:train"
+GRAVITY = ("train", "gravitynet", "--data", DATA_TINY_TRAIN, "--pool", "64", "--batch-size", "2")
+
+
 @pytest.fixture(scope="module")
 def one_step_run(tmp_path_factory) -> Path:
     """A GravityNet run of one step (the cheapest model to train through the CLI)."""
     out = tmp_path_factory.mktemp("train") / "run"
-    result = run("train", "gravitynet", "--out", out, "--steps", "1", "--batch-size", "2", "--no-progress")
+    result = run(*GRAVITY, "--out", out, "--steps", "1", "--no-progress")
     assert result.rc == 0, result.err
     return out
 
@@ -382,7 +387,7 @@ RUN_SOURCE: dict[str, Path] = {}
 def train_corrupt_checkpoint(tmp, mp):
     out = _copy_run(tmp)
     (out / "last.pt").write_bytes(b"\x00garbage" * 10)
-    result = run("train", "gravitynet", "--out", out, "--steps", "2", "--batch-size", "2", "--no-progress")
+    result = run(*GRAVITY, "--out", out, "--steps", "2", "--no-progress")
     return result, lambda: None if (out / "last.pt").read_bytes() == b"\x00garbage" * 10 else pytest.fail()
 
 
@@ -390,7 +395,7 @@ def train_corrupt_checkpoint(tmp, mp):
 def train_different_config(tmp, mp):
     out = _copy_run(tmp)
     before = (out / "last.pt").read_bytes()
-    result = run("train", "gravitynet", "--out", out, "--steps", "2", "--batch-size", "2", "--lr", "0.5")
+    result = run(*GRAVITY, "--out", out, "--steps", "2", "--lr", "0.5")
     return (
         result,
         lambda: None if (out / "last.pt").read_bytes() == before else pytest.fail("checkpoint changed"),
@@ -595,7 +600,7 @@ def study_header_only_strict(tmp, mp):
 @case("8 smaller", 0, r"^Resumed from step 1 of 2 \(\S+last\.pt\)$")
 def train_resume_says_so(tmp, mp):
     out = _copy_run(tmp)
-    result = run("train", "gravitynet", "--out", out, "--steps", "2", "--batch-size", "2", "--no-progress")
+    result = run(*GRAVITY, "--out", out, "--steps", "2", "--no-progress")
     return result, lambda: None if json.loads(result.out)["step"] == 2 else pytest.fail(result.out)
 
 
@@ -770,17 +775,7 @@ def catalogue() -> str:
     with tempfile.TemporaryDirectory() as d:
         mp = pytest.MonkeyPatch()
         RUN_SOURCE["path"] = Path(d) / "train" / "run"
-        run(
-            "train",
-            "gravitynet",
-            "--out",
-            RUN_SOURCE["path"],
-            "--steps",
-            "1",
-            "--batch-size",
-            "2",
-            "--no-progress",
-        )
+        run(*GRAVITY, "--out", RUN_SOURCE["path"], "--steps", "1", "--no-progress")
         for name, (row, fn) in CASES.items():
             tmp = Path(d) / name
             tmp.mkdir()

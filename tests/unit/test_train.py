@@ -304,3 +304,34 @@ def test_resolve_config_sets_the_headnet_encoder_and_the_diffusion_prior_and_che
         resolve_config("avatarposer", "tiny", prior="head_only")
     with pytest.raises(ValueError, match="head-relative"):
         resolve_config("diffusion", "tiny", representation="official", prior="head_only")
+
+
+def test_two_callers_of_the_same_cached_run_train_it_once(tmp_path, monkeypatch):
+    """Two notebooks (or test workers) asking for one run: the second waits for the first and reuses it."""
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    from egoego_lib.train import command as train_command
+
+    run_dir = tmp_path / "runs" / "gravitynet-abc"
+    trained: list[Path] = []
+
+    def fake_train(config, out, progress=True):
+        time.sleep(0.3)  # long enough for the second caller to arrive while the first trains
+        trained.append(out)
+        out.mkdir(parents=True)
+        (out / "done").write_text("1")
+        return SimpleNamespace(run_dir=out)
+
+    monkeypatch.setattr(train_command, "cached_run_dir", lambda c, r: (run_dir, (run_dir / "done").exists()))
+    monkeypatch.setattr(train_command, "train", fake_train)
+    got: list[Path] = []
+    threads = [
+        threading.Thread(target=lambda: got.append(train_command.cached_run(None, tmp_path))) for _ in "ab"
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert trained == [run_dir] and got == [run_dir, run_dir]
