@@ -32,7 +32,7 @@ def main() -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--json", type=Path, default=Path("outputs/bench/stage1.json"))
-    parser.add_argument("--gravity-mode", choices=("first", "average"), default="first")
+    parser.add_argument("--gravity-mode", choices=("first", "average", "ensemble"), default="first")
     parser.add_argument(
         "--encoders", nargs="+", choices=("features", "cnn", "cnn+features"), default=["features", "cnn"]
     )

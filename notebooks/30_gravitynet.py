@@ -131,7 +131,10 @@ figs.show(fig, "training_loss")
 # Clips never trained on, each through simulated SLAM with several random gauges. Two priors that need no
 # learning: the **level prior** (the first camera looks horizontally; notebook 40's GT-free "SLAM" rows use
 # it) and the **head-up prior** (the head's own up axis, averaged over the track). `first`: GravityNet on
-# the first 121 poses (official); `average`: windows every 30 frames, averaged (longer clips only).
+# the first 121 poses (official); `average`: windows every 30 frames, averaged (longer clips only);
+# `ensemble` (not in the release): those windows each read forwards and backwards in time, all averaged.
+# The up of a track played backwards is the same, but the model (trained on both directions) sees a
+# different input, so its errors partly cancel.
 
 # %%
 heldout = load_clips(heldout_data, heldout_split)
@@ -142,6 +145,7 @@ print(
         [
             ("GravityNet, first 121 poses (official)", sim["gravitynet_first_deg"]),
             ("GravityNet, averaged windows", sim["gravitynet_average_deg"]),
+            ("GravityNet, windows both ways (ensemble)", sim["gravitynet_ensemble_deg"]),
             ("level-first-frame prior", sim["level_prior_deg"]),
             ("head-up prior (mean head up axis)", sim["head_up_prior_deg"]),
         ],
@@ -173,6 +177,7 @@ print(
             "frames",
             "GravityNet (first)",
             "GravityNet (avg)",
+            "GravityNet (ensemble)",
             "level prior",
             "head-up prior",
             "SLAM units/m",
@@ -183,6 +188,7 @@ print(
                 r["frames"],
                 r["gravitynet_first_deg"],
                 r["gravitynet_average_deg"],
+                r["gravitynet_ensemble_deg"],
                 r["level_prior_deg"],
                 r["head_up_prior_deg"],
                 r["slam_units_per_metre"],
@@ -193,7 +199,12 @@ print(
 )
 real_mean = {k: float(np.mean([r[k] for r in real])) for k in real[0] if k.endswith("_deg")}
 real_median = float(np.median([r["gravitynet_first_deg"] for r in real]))
-print({k: round(v, 2) for k, v in real_mean.items()}, f"median GravityNet {real_median:.2f} deg")
+ensemble_median = float(np.median([r["gravitynet_ensemble_deg"] for r in real]))
+level_median = float(np.median([r["level_prior_deg"] for r in real]))
+print(
+    {k: round(v, 2) for k, v in real_mean.items()},
+    f"median GravityNet {real_median:.2f} deg (ensemble {ensemble_median:.2f}), level prior {level_median:.2f}",
+)
 
 # %% [markdown]
 # ## 5. A track before and after gravity alignment
@@ -331,7 +342,10 @@ display(
         f"**{verdict}** the level prior ({real_mean['level_prior_deg']:.1f}°). It is the better of the two on "
         f"{len(better)} of {len(real)} sequences ({', '.join(better) or 'none'}); its worst is "
         f"{worst['sequence']} ({worst['gravitynet_first_deg']:.1f}°, the level prior "
-        f"{worst['level_prior_deg']:.1f}°): the tiny training corpus has no such motion."
+        f"{worst['level_prior_deg']:.1f}°): the tiny training corpus has no such motion.\n"
+        f"* Read both ways over all windows (`ensemble`), its errors on these sequences are "
+        f"{real_mean['gravitynet_ensemble_deg']:.1f}° on average (median {ensemble_median:.1f}°; level prior "
+        f"median {level_median:.1f}°)."
     )
 )
 
@@ -372,6 +386,8 @@ record_figures(
     heldout_head_up_prior_deg=round(sim["head_up_prior_deg"], 2),
     real_gravitynet_deg=round(real_mean["gravitynet_first_deg"], 2),
     real_gravitynet_median_deg=round(real_median, 2),
+    real_gravitynet_ensemble_deg=round(real_mean["gravitynet_ensemble_deg"], 2),
+    real_gravitynet_ensemble_median_deg=round(ensemble_median, 2),
     real_level_prior_deg=round(real_mean["level_prior_deg"], 2),
     real_sequences=len(real),
 )

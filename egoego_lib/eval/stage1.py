@@ -30,6 +30,7 @@ from egoego_lib.eval.metrics import evaluate_head_track
 from egoego_lib.eval.paper_numbers import PAPER
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.geometry.rotations import orthonormalize
+from egoego_lib.models.gravitynet import GRAVITY_MODES, GravityMode
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline.stage1 import (
@@ -371,7 +372,7 @@ def gravity_errors_simulated(
     clips: list[MotionClip],
     seeds: int = 10,
     slam: SimulatedSlamConfig | None = None,
-    modes: tuple[str, ...] = ("first", "average"),
+    modes: tuple[str, ...] = GRAVITY_MODES,
 ) -> dict[str, Any]:
     """Angular error (degrees) of GravityNet's up vector on held-out clips through simulated SLAM (whole
     clips, ``seeds`` random gauges each), per inference mode, beside two GT-free priors: the level first
@@ -408,7 +409,7 @@ def gravity_errors_real(
     split: str = "test",
     max_sequences: int | None = None,
     slam_config: ColmapConfig | None = None,
-    modes: tuple[str, ...] = ("first", "average"),
+    modes: tuple[str, ...] = GRAVITY_MODES,
 ) -> list[dict[str, Any]]:
     """GravityNet's angular error on real pycolmap SLAM of ARES sequences (the honest number): the true
     up in the SLAM frame comes from the best constant rotation between SLAM's and the true camera
@@ -447,7 +448,7 @@ def evaluate_stage1_command(
     max_sequences: int | None = None,
     gravitynet: Path | None = None,
     headnet: Path | None = None,
-    gravity_mode: Literal["first", "average"] = "first",
+    gravity_mode: GravityMode = "first",
     profile: Literal["tiny", "full"] = "tiny",
     progress: bool = True,
 ) -> int:
@@ -462,7 +463,8 @@ def evaluate_stage1_command(
         max_sequences: At most this many (longest first).
         gravitynet: GravityNet run folder (default: the profile's cached run, trained if missing).
         headnet: HeadNet run folder (default: the profile's cached run, trained if missing).
-        gravity_mode: GravityNet on the first 121 SLAM poses (official) or averaged over windows.
+        gravity_mode: GravityNet on the first 121 SLAM poses (official), averaged over windows, or over
+            windows read forwards and backwards (ensemble).
         profile: Recorded in the metrics' _meta; picks the default runs.
         progress: Show progress bars.
     """

@@ -36,6 +36,10 @@ from egoego_lib.geometry.torch_rotations import matrix_to_rot6d
 from egoego_lib.models.common import StepRandom, sinusoidal_embedding
 from egoego_lib.models.transformer import SelfAttentionStack
 
+GravityMode = Literal["first", "average", "ensemble"]
+"""How :meth:`GravityNet.predict_up` reads a track: ``first`` (the release), ``average``, ``ensemble``."""
+GRAVITY_MODES: tuple[str, ...] = ("first", "average", "ensemble")
+
 Preset = Literal["paper", "tiny"]
 GRAVITY_FEATURES = 18
 
@@ -150,7 +154,7 @@ class GravityNet(nn.Module):
         self,
         R: Float[np.ndarray, "T 3 3"],
         p: Float[np.ndarray, "T 3"],
-        mode: Literal["first", "average"] = "first",
+        mode: GravityMode = "first",
         stride: int = 30,
     ) -> Float[np.ndarray, "3"]:
         """Unit up vector in the frame of a pose track (T >= 2; NaN poses are not allowed).
@@ -158,6 +162,12 @@ class GravityNet(nn.Module):
         ``first``: the first ``window + 1`` poses only (official; longer inputs are truncated).
         ``average``: every window of ``window + 1`` poses starting each ``stride`` frames (the last one
         flush with the end), predictions normalised and averaged (not in the release).
+        ``ensemble``: those windows each read forwards and backwards in time (the up of a track played
+        backwards is the same; the model, trained on both, sees two different inputs), all averaged (not
+        in the release). Measured with the tiny run on pycolmap SLAM of the 12 ARES-tiny sequences whose
+        motions it never trained on (the 4 test ones and 8 training-room ones showing test motions): median
+        error 17.3 (first), 14.4 (average), 12.6 degrees (ensemble), mean 35.1, 31.5, 24.7 (level prior
+        17.4 / 25.6). Notebook 30 reports each mode.
         """
         R = np.asarray(R, dtype=np.float64)
         p = np.asarray(p, dtype=np.float64)
@@ -166,12 +176,17 @@ class GravityNet(nn.Module):
             raise ValueError(f"GravityNet needs >= 2 finite poses, got R {R.shape}, p {p.shape}")
         L = min(T, self.config.window + 1)
         starts = [0]
-        if mode == "average" and T > L:
+        if mode not in GRAVITY_MODES:
+            raise ValueError(f"gravity mode must be one of {GRAVITY_MODES}, got {mode!r}")
+        if mode != "first" and T > L:
             starts = sorted({*range(0, T - L + 1, stride), T - L})
+        windows = [(R[s : s + L], p[s : s + L]) for s in starts]
+        if mode == "ensemble":
+            windows += [(r[::-1], q[::-1]) for r, q in windows]
         param = next(self.parameters())
-        Rw = torch.from_numpy(np.stack([R[s : s + L] for s in starts])).to(param.device, param.dtype)
-        pw = torch.from_numpy(np.stack([p[s : s + L] for s in starts])).to(param.device, param.dtype)
-        valid = torch.ones(len(starts), L, dtype=torch.bool, device=param.device)
+        Rw = torch.from_numpy(np.stack([r for r, _ in windows])).to(param.device, param.dtype)
+        pw = torch.from_numpy(np.stack([q for _, q in windows])).to(param.device, param.dtype)
+        valid = torch.ones(len(windows), L, dtype=torch.bool, device=param.device)
         was = self.training
         self.eval()
         up = torch.nn.functional.normalize(self(Rw, pw, valid).double(), dim=-1)

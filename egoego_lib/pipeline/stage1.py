@@ -76,6 +76,7 @@ from egoego_lib.geometry.rotations import (
 )
 from egoego_lib.geometry.transforms import invert_transform, make_transform
 from egoego_lib.models import GravityNet, HeadNet, flow_features, integrate_numpy
+from egoego_lib.models.gravitynet import GravityMode
 from egoego_lib.render.camera import T_HEAD_CAM
 from egoego_lib.slam.base import SlamError, SlamInputError, SlamQualityWarning, SlamResult
 from egoego_lib.slam.colmap import ColmapBackend, ColmapConfig
@@ -391,8 +392,9 @@ class Stage1Models:
 class Stage1Options:
     """How the evidence is gathered."""
 
-    gravity_mode: Literal["first", "average"] = "first"
-    """GravityNet on the first 121 SLAM poses (official) or averaged over windows (see GravityNet)."""
+    gravity_mode: GravityMode = "first"
+    """GravityNet on the first 121 SLAM poses (official), averaged over windows, or over windows read forwards
+    and backwards (``ensemble``; see :meth:`GravityNet.predict_up`)."""
     height_prior: float | None = None
     """GT-free initial head height, metres (None: the HeadNet run's median training first-frame height)."""
 
@@ -660,7 +662,7 @@ def head_command(
     lens: str | None = None,
     gravitynet: Path | None = None,
     headnet: Path | None = None,
-    gravity_mode: Literal["first", "average"] = "first",
+    gravity_mode: GravityMode = "first",
     height_prior: float | None = None,
     mapper: Literal["global", "incremental"] = "global",
     threads: int = 2,
@@ -688,7 +690,8 @@ def head_command(
             --intrinsics of the distorted video): frames are undistorted to a pinhole camera on input.
         gravitynet: GravityNet run folder (default: the tiny-profile run, trained on first use, ~1 min).
         headnet: HeadNet run folder (default: the tiny-profile run, trained on first use, a few minutes).
-        gravity_mode: GravityNet on the first 121 SLAM poses (official) or averaged over windows.
+        gravity_mode: GravityNet on the first 121 SLAM poses (official), averaged over windows, or over
+            windows read forwards and backwards (ensemble).
         height_prior: GT-free initial head height in metres (default: HeadNet's training median).
         mapper: SLAM (pycolmap) mapper: global (GLOMAP) or incremental.
         threads: CPU threads for SLAM.

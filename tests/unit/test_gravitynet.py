@@ -88,6 +88,33 @@ def test_averaged_windows_cover_long_tracks_and_short_ones_work():
         net.predict_up(R[:1], p[:1])
 
 
+def test_the_ensemble_averages_every_window_read_forwards_and_backwards():
+    torch.manual_seed(0)
+    net = build_model(MICRO).eval()
+    R, p = random_track(200, 6)
+    L = net.config.window + 1
+    starts = sorted({*range(0, 200 - L + 1, 30), 200 - L})
+
+    def unit(R_w, p_w):
+        with torch.no_grad():
+            up = net(
+                torch.from_numpy(R_w[None]).float(),
+                torch.from_numpy(p_w[None]).float(),
+                torch.ones(1, L, dtype=torch.bool),
+            )
+        return torch.nn.functional.normalize(up.double(), dim=-1)[0].numpy()
+
+    ups = [unit(R[s : s + L], p[s : s + L]) for s in starts]
+    ups += [unit(R[s : s + L][::-1].copy(), p[s : s + L][::-1].copy()) for s in starts]
+    want = np.mean(ups, axis=0)
+    np.testing.assert_allclose(net.predict_up(R, p, mode="ensemble"), want / np.linalg.norm(want), atol=1e-5)
+    assert not np.allclose(
+        net.predict_up(R, p, mode="ensemble"), net.predict_up(R, p, mode="average"), atol=1e-4
+    )
+    with pytest.raises(ValueError, match="gravity mode"):
+        net.predict_up(R, p, mode="median")  # type: ignore[arg-type]
+
+
 # --- data -------------------------------------------------------------------------------------------------
 def test_excluded_windows_are_never_cropped():
     clip = MotionClip(joints=np.zeros((100, 22, 3)), rotations=np.tile(np.eye(3), (100, 22, 1, 1)), name="c")
