@@ -99,7 +99,7 @@ class CameraEffects:
 
 
 class _Renders(Protocol):
-    def iter_render(self, T_world_cam: Array) -> Iterator[tuple[Array, Array]]: ...
+    def iter_render(self, T_world_cam: Array, depth_every: int = 1) -> Iterator[tuple[Array, Array]]: ...
 
 
 def _srgb_decode(c: Array) -> Array:
@@ -224,7 +224,7 @@ def render_with_effects(
     flat = poses.reshape(-1, 4, 4)
     acc: list[Array] = []
     rgb_out, depth_out = [], []
-    for rgb, depth in renderer.iter_render(flat):
+    for rgb, depth in renderer.iter_render(flat, depth_every=S):
         for k in range(len(rgb)):
             acc.append(srgb_to_linear(rgb[k]))
             if len(acc) == S:

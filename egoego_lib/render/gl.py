@@ -22,6 +22,7 @@ off llvmpipe's early depth test and halved the frame rate); anisotropic filterin
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -250,20 +251,29 @@ class Renderer:
         self._atlas.use(0)
         self._scene_vao.render()
 
-    def read(self, n: int = 1) -> tuple[Array, Array]:
-        """Read the first n tiles back: (n, H, W, 3) uint8 RGB and (n, H, W) float32 z-buffer, top row first."""
+    def read(self, n: int = 1, depth_tiles: Sequence[int] | None = None) -> tuple[Array, Array]:
+        """Read the first n tiles back: (n, H, W, 3) uint8 RGB and (n, H, W) float32 z-buffer, top row first.
+        ``depth_tiles``: only these tiles' z-buffers are read (one small read each), the others are NaN
+        (None: all, in one read)."""
         self.activate()
         w, h, g = self.camera.width, self.camera.height, self._grid
         rows = int(np.ceil(n / g))
         cols = g if rows > 1 else n
         vp = (0, 0, w * cols, h * rows)
         rgb = np.frombuffer(self.fbo.read(viewport=vp, components=3, alignment=1), np.uint8)
-        zb = np.frombuffer(
-            self.fbo.read(viewport=vp, components=1, attachment=-1, dtype="f4", alignment=1), np.float32
-        )
         rgb = rgb.reshape(rows, h, cols, w, 3)[:, ::-1].transpose(0, 2, 1, 3, 4).reshape(rows * cols, h, w, 3)
-        zb = zb.reshape(rows, h, cols, w)[:, ::-1].transpose(0, 2, 1, 3).reshape(rows * cols, h, w)
-        return rgb[:n], zb[:n]
+        if depth_tiles is None:
+            zb = np.frombuffer(
+                self.fbo.read(viewport=vp, components=1, attachment=-1, dtype="f4", alignment=1), np.float32
+            )
+            zb = zb.reshape(rows, h, cols, w)[:, ::-1].transpose(0, 2, 1, 3).reshape(rows * cols, h, w)
+            return rgb[:n], zb[:n]
+        zb = np.full((n, h, w), np.nan, np.float32)
+        for k in depth_tiles:
+            tile = ((k % g) * w, (k // g) * h, w, h)
+            raw = self.fbo.read(viewport=tile, components=1, attachment=-1, dtype="f4", alignment=1)
+            zb[k] = np.frombuffer(raw, np.float32).reshape(h, w)[::-1]
+        return rgb[:n], zb
 
     def render(self, T_world_cam: Float[Array, "4 4"]) -> tuple[Array, Array]:
         """One frame: (H, W, 3) uint8 RGB and (H, W) float32 depth in metres (0 = nothing)."""
@@ -281,9 +291,13 @@ class Renderer:
             return np.zeros((0, h, w, 3), np.uint8), np.zeros((0, h, w), np.float32)
         return np.concatenate(rgbs), np.concatenate(depths)
 
-    def iter_render(self, T_world_cam: Float[Array, "T 4 4"]):
-        """Yield ``(rgb (n, H, W, 3), depth (n, H, W))`` batches of at most ``tiles`` frames, in order."""
+    def iter_render(self, T_world_cam: Float[Array, "T 4 4"], depth_every: int = 1):
+        """Yield ``(rgb (n, H, W, 3), depth (n, H, W))`` batches of at most ``tiles`` frames, in order.
+        ``depth_every``: depth only of every ``depth_every``-th frame (the last of each group, as motion
+        blur's subframes need: one depth per frame), NaN for the others (fewer read-backs)."""
         T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
+        if depth_every < 1:
+            raise ValueError(f"depth_every must be >= 1, got {depth_every}")
         w, h, g = self.camera.width, self.camera.height, self._grid
         for start in range(0, len(T_world_cam), self.tiles):
             poses = T_world_cam[start : start + self.tiles]
@@ -291,7 +305,10 @@ class Renderer:
             for k, T in enumerate(poses):
                 self.fbo.viewport = ((k % g) * w, (k // g) * h, w, h)
                 self.draw_scene(self.mvp(T))
-            rgb, zb = self.read(len(poses))
+            wanted = None
+            if depth_every > 1:
+                wanted = [k for k in range(len(poses)) if (start + k + 1) % depth_every == 0]
+            rgb, zb = self.read(len(poses), wanted)
             yield rgb, self.camera.linear_depth(zb)
 
     def draw_mesh(

@@ -27,7 +27,8 @@ class StripeRenderer:
     def __init__(self) -> None:
         self.poses: list[np.ndarray] = []
 
-    def iter_render(self, T_world_cam):
+    def iter_render(self, T_world_cam, depth_every=1):
+        """As ``Renderer.iter_render``: depth only for every ``depth_every``-th frame, NaN for the rest."""
         T_world_cam = np.asarray(T_world_cam)
         for start in range(0, len(T_world_cam), self.tiles):
             batch = T_world_cam[start : start + self.tiles]
@@ -37,7 +38,7 @@ class StripeRenderer:
                 self.poses.append(T)
                 rgb[k] = int(np.clip(T[2, 3], 0, 255))
                 rgb[k, :, round(float(T[0, 3])) % W] = 255
-                depth[k] = T[0, 3]
+                depth[k] = T[0, 3] if (start + k + 1) % depth_every == 0 else np.nan
             yield rgb, depth
 
 

@@ -116,3 +116,20 @@ def test_untextured_geometry_gets_solid_noise(scene):
     g_plain = np.abs(np.diff(plain.astype(float), axis=1)).mean()
     g_noisy = np.abs(np.diff(textured.astype(float), axis=1)).mean()
     assert g_noisy > 2 * g_plain
+
+
+@pytest.mark.parametrize("every", [2, 3])
+def test_depth_of_every_kth_frame_is_the_full_reads_and_the_rest_nan(scene, renderer, every):
+    """Motion blur asks for the depth of each frame's last subframe only: read tile by tile, the same values."""
+    T = _poses(scene, 7, seed=3)  # 4 tiles per batch: groups of 2 or 3 straddle the batches
+    full = [d for _, d in renderer.iter_render(T)]
+    some = [d for _, d in renderer.iter_render(T, depth_every=every)]
+    full, some = np.concatenate(full), np.concatenate(some)
+    wanted = (np.arange(7) + 1) % every == 0
+    np.testing.assert_array_equal(some[wanted], full[wanted])
+    assert np.isnan(some[~wanted]).all()
+    rgb_full = np.concatenate([c for c, _ in renderer.iter_render(T)])
+    rgb_some = np.concatenate([c for c, _ in renderer.iter_render(T, depth_every=every)])
+    np.testing.assert_array_equal(rgb_some, rgb_full)
+    with pytest.raises(ValueError, match="depth_every"):
+        next(renderer.iter_render(T, depth_every=0))
