@@ -21,7 +21,7 @@ import numpy as np
 
 from egoego_lib.scene.base import FloorGrid, Scene, SceneMesh
 from egoego_lib.scene.sdf import BoxRoomSDF
-from egoego_lib.scene.texture import Material, Textures, build_atlas
+from egoego_lib.scene.texture import Material, Textures, build_atlas, check_textures
 
 RoomShape = Literal["rectangle", "l_shape", "u_shape", "suite"]
 FurnitureKind = Literal["table", "chair", "shelf", "sofa", "cabinet", "crate"]
@@ -71,8 +71,7 @@ class ProceduralSceneConfig:
     geometry is the same for both (textures are drawn last from the seed)."""
 
     def __post_init__(self) -> None:
-        if self.textures not in ("noise", "photos"):
-            raise ValueError(f"textures must be 'noise' or 'photos', got {self.textures!r}")
+        check_textures(self.textures)
 
 
 @dataclass
@@ -209,19 +208,15 @@ def _footprint(
         base = d * rng.uniform(0.4, 0.6)
         arm = w * rng.uniform(0.3, 0.4)
         rects = [[0, 0, w, base], [0, base, arm, d], [w - arm, base, w, d]]
-    rects = np.array(rects, dtype=np.float64)
-    clear = np.array(corridors, dtype=np.float64).reshape(-1, 4)
+    both = np.array(rects + corridors, dtype=np.float64).reshape(-1, 4)  # the corridors move with the floor
     # random mirror / quarter turn so the notch is anywhere
     if rng.random() < 0.5:
-        rects[:, [0, 2]] = w - rects[:, [2, 0]]
-        clear[:, [0, 2]] = w - clear[:, [2, 0]]
+        both[:, [0, 2]] = w - both[:, [2, 0]]
     if rng.random() < 0.5:
-        rects[:, [1, 3]] = d - rects[:, [3, 1]]
-        clear[:, [1, 3]] = d - clear[:, [3, 1]]
+        both[:, [1, 3]] = d - both[:, [3, 1]]
     if rng.random() < 0.5:
-        rects = rects[:, [1, 0, 3, 2]]
-        clear = clear[:, [1, 0, 3, 2]]
-    return rects, clear
+        both = both[:, [1, 0, 3, 2]]
+    return both[: len(rects)], both[len(rects) :]
 
 
 def _rect_sdf2(xy: np.ndarray, rects: np.ndarray) -> np.ndarray:

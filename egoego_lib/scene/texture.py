@@ -29,6 +29,12 @@ import numpy as np
 Material = Literal["floor", "wall", "ceiling", "wood", "fabric", "painted"]
 MATERIALS: tuple[Material, ...] = ("floor", "wall", "ceiling", "wood", "fabric", "painted")
 Textures = Literal["noise", "photos"]
+TEXTURES: tuple[Textures, ...] = ("noise", "photos")
+
+
+def check_textures(textures: str) -> None:
+    if textures not in TEXTURES:
+        raise ValueError(f"textures must be 'noise' or 'photos', got {textures!r}")
 
 
 @dataclass(frozen=True)
@@ -380,8 +386,7 @@ def build_atlas(
 
     The density starts at ``texels_per_metre`` and is lowered by 10 % steps until all cells fit.
     """
-    if textures not in ("noise", "photos"):
-        raise ValueError(f"textures must be 'noise' or 'photos', got {textures!r}")
+    check_textures(textures)
     draw = photo_texture if textures == "photos" else procedural_texture
     extents_m = np.asarray(extents_m, dtype=np.float64).reshape(-1, 2)
     if len(extents_m) != len(materials):

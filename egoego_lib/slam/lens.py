@@ -214,14 +214,13 @@ def distort_frames(
     K_render: Intrinsics,
     K: Intrinsics,
     lens: Lens,
-    maps: tuple[Array, Array] | None = None,
 ) -> UInt8[Array, "T H W 3"]:
     """What a ``lens`` camera with intrinsics ``K`` records, from pinhole renders with ``K_render`` (render
-    wide enough that every distorted pixel's ray is inside the render: :func:`render_fov_for`). ``maps``:
-    :func:`distortion_maps` (cached), when the caller already has them."""
+    wide enough that every distorted pixel's ray is inside the render: :func:`render_fov_for`; the maps
+    are :func:`distortion_maps`, cached)."""
     import cv2
 
-    mx, my = maps if maps is not None else distortion_maps(K_render, K, lens)
+    mx, my = distortion_maps(K_render, K, lens)
     out = np.empty((len(frames), K.height, K.width, 3), np.uint8)
     for i, f in enumerate(frames):
         out[i] = cv2.remap(f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)

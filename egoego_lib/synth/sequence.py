@@ -207,10 +207,10 @@ def through_lens(
     if lens.is_pinhole:
         yield from batches
         return
-    K_render = Intrinsics.from_camera_json(config.render_camera.to_json())
-    maps = distortion_maps(K_render, config.intrinsics, lens)
+    K_render, K = Intrinsics.from_camera_json(config.render_camera.to_json()), config.intrinsics
+    maps = distortion_maps(K_render, K, lens)
     for rgb, depth in batches:
-        yield distort_frames(rgb, K_render, config.intrinsics, lens, maps), distort_depth(depth, maps)
+        yield distort_frames(rgb, K_render, K, lens), distort_depth(depth, maps)
 
 
 def remove_tree(path: Path) -> None:
