@@ -14,8 +14,11 @@ test clip and on whole clips (single sample = the mean over the draws of each dr
 the oracle pick against the ground truth), for the head-relative default and the release's
 representation, and the diffusion model after one DDIM step (its answer from the head alone at the
 noisiest step, which is what sets its MPJPE); Kinpoly-Head from the ground-truth first pose (its own
-evaluation, the ``official`` protocol) and from its learned start (``gt_free``); MPJPE by corpus folder
-(skeleton dialect); the drift check on a 60 s walk; and the targets:
+evaluation, the ``official`` protocol) and from its learned start (``gt_free``); the diffusion model
+without its sampler's contact guidance, and every model with the guidance's correction applied once to its
+finished body instead ("settled after": what the guidance would be without the denoising steps after it,
+and what the same correction does for a baseline); MPJPE by corpus folder (skeleton dialect); the drift
+check on a 60 s walk; and the targets:
 
 - single sample, new default: MPJPE <= 0.9x the best baseline, FS <= 0.5x the best baseline,
   T_head <= 30 mm and O_head <= 0.05 from the GT head;
@@ -53,6 +56,7 @@ from egoego_lib.models import SamplerConfig, build_model, num_parameters
 from egoego_lib.motion import ImportOptions, import_file
 from egoego_lib.paths import OUTPUTS
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.pipeline.stage2 import head_of
 from egoego_lib.train import cached_run, load_run
 
@@ -177,6 +181,7 @@ def main(
     samples: int = 10,
     steps: int = 50,
     temperature: float | None = None,
+    contact_guidance: float = ContactGuidance().strength,
     train_steps: int | None = None,
     official: bool = True,
     no_fail: bool = False,
@@ -188,6 +193,8 @@ def main(
     temperature: Scale of the diffusion sampler's initial noise (default: the pipeline's, 0.3 for the
         head-relative model, 1 for the release's); rows with 0 (the deterministic DDIM mode) and 1 (a true
         sample of the model) are always added.
+    contact_guidance: Strength of the diffusion sampler's contact guidance (0 = off); rows without it and
+        with its correction applied after the fact to every model's body ("settled after") are always added.
     train_steps: Optimiser steps of every model (default: the benchmark's, all alike).
     official: Also train and evaluate the diffusion model in the release's representation.
     no_fail: Exit 0 even when a target is missed.
@@ -203,7 +210,10 @@ def main(
     n_steps = train_steps or BENCH_STEPS
     runs = train_all("head_relative", n_steps)
     official_runs = train_all("official", n_steps) if official else {}
-    opts = Stage2Options(sampler=SamplerConfig(method="ddim", steps=steps, temperature=temperature))
+    guide = ContactGuidance(strength=contact_guidance)
+    opts = Stage2Options(
+        sampler=SamplerConfig(method="ddim", steps=steps, temperature=temperature), contact_guidance=guide
+    )
     cfg = Stage2EvalConfig(samples=samples, options=opts)
     results = evaluate_stage2(corpus, list(runs.values()), cfg, split="test")
     learned = evaluate_stage2(
@@ -225,11 +235,24 @@ def main(
         for k, v in evaluate_stage2(corpus, [runs["diffusion"]], alt, split="test").items():
             if not k.startswith("_"):
                 results[k.replace("diffusion", label)] = v
-    unlocked = replace(cfg, samples=1, options=replace(opts, foot_lock="off"))
-    for k, v in evaluate_stage2(corpus, list(runs.values()), unlocked, split="test").items():
-        if not k.startswith("_") and "oracle" not in k:
-            name, _, rest = k.partition(" [")
-            results[f"{name} (no foot lock)" + (f" [{rest}" if rest else "")] = v
+    variants = (
+        # (label, runs, options): single-sample rows of the foot-contact post-processing and guidance
+        ("no foot lock", list(runs.values()), replace(opts, foot_lock="off")),
+        (
+            "no contact guidance",
+            [runs["diffusion"]],
+            replace(opts, contact_guidance=replace(guide, strength=0)),
+        ),
+        # the guidance's correction applied once to the finished body of every model, no denoising after it
+        ("settled after", list(runs.values()), replace(opts, contact_guidance=replace(guide, mode="after"))),
+    )
+    for label, variant_runs, variant in variants:
+        n = samples if label == "no contact guidance" else 1
+        alt = replace(cfg, samples=n, options=variant)
+        for k, v in evaluate_stage2(corpus, variant_runs, alt, split="test").items():
+            if not k.startswith("_") and "oracle" not in k:
+                name, _, rest = k.partition(" [")
+                results[f"{name} ({label})" + (f" [{rest}" if rest else "")] = v
     by_folder = folder_means(results["_per_clip"], ("diffusion", "avatarposer", "kinpoly_head"))
     facts = {k: model_facts(v) for k, v in runs.items()}
     drift = drift_check(runs["diffusion"], opts)
@@ -251,7 +274,13 @@ def main(
         "head_error_over_time_mm": over_time,
         "test_subjects": list(TEST_SUBJECTS),
         "mpjpe_by_folder_first120": by_folder,
-        "sampler": {"method": "ddim", "steps": steps, "temperature": temperature, "samples": samples},
+        "sampler": {
+            "method": "ddim",
+            "steps": steps,
+            "temperature": temperature,
+            "samples": samples,
+            "contact_guidance": contact_guidance,
+        },
         "seconds": round(time.perf_counter() - t0, 1),
     }
     json_out.parent.mkdir(parents=True, exist_ok=True)
@@ -275,6 +304,10 @@ def main(
             "diffusion (no foot lock)",
             "avatarposer (no foot lock)",
             "kinpoly_head (no foot lock)",
+            "diffusion (no contact guidance)",
+            "diffusion (settled after)",
+            "avatarposer (settled after)",
+            "kinpoly_head (settled after)",
             "diffusion (official repr.)",
             "diffusion (official repr.) best-of-{samples} (oracle)".replace("{samples}", str(samples)),
         ]
@@ -303,6 +336,15 @@ def main(
             else ""
         )
     )
+    for suffix in ("", " [whole]"):
+        settled = {k: results[f"{k} (settled after){suffix}"]["FS"] for k in ("avatarposer", "kinpoly_head")}
+        best = min(settled.values())
+        print(
+            f"FS{suffix} against baselines given the same correction after the fact (not a target): diffusion "
+            f"{results['diffusion' + suffix]['FS']:.2f} vs best settled baseline {best:.2f} "
+            f"(ratio {results['diffusion' + suffix]['FS'] / best:.2f}); diffusion settled after instead of "
+            f"guided: {results['diffusion (settled after)' + suffix]['FS']:.2f}"
+        )
     checks = verdicts(results, drift) + verdicts(results, drift, " [whole]")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s; metrics JSON: {json_out}")
     sys.exit(finish(checks, no_fail=no_fail))

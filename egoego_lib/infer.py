@@ -65,7 +65,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -78,6 +78,7 @@ from egoego_lib.conventions import FPS
 from egoego_lib.errors import nearest_existing
 from egoego_lib.export import FORMATS, ExportFormat, export_clip, export_name
 from egoego_lib.models import SamplerConfig, flow_features
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.pipeline.infer import (
     InferModels,
     camera_track,
@@ -136,6 +137,8 @@ class InferOptions:
     """Seed of the diffusion sampler."""
     sampler_steps: int = 50
     """DDIM steps per 120-frame window (the paper: DDPM, 1000 steps; 50 DDIM is this package's default)."""
+    contact_guidance: float = ContactGuidance().strength
+    """Strength of the sampler's contact guidance (:mod:`egoego_lib.pipeline.guidance`; 0 = off)."""
     strict: bool = True
     """Refuse the head track when SLAM failed and the video shows no motion (HeadNet would invent a walk);
     False: keep it, marked ``"reliable": false`` in head.json and summary.json."""
@@ -177,6 +180,8 @@ class InferOptions:
             raise ValueError(f"--samples must be >= 1, got {self.samples}")
         if self.sampler_steps < 1:
             raise ValueError(f"--steps must be >= 1, got {self.sampler_steps}")
+        if not 0.0 <= self.contact_guidance <= 0.5:
+            raise ValueError(f"--contact-guidance must be in [0, 0.5], got {self.contact_guidance}")
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
         if self.threads < 1:
@@ -515,7 +520,10 @@ def _run(
                 float(np.degrees(2 * np.arctan(K.height / (2 * K.fy)))),
             ],
         )
-    options2 = Stage2Options(sampler=SamplerConfig(method="ddim", steps=o.sampler_steps))
+    options2 = Stage2Options(
+        sampler=SamplerConfig(method="ddim", steps=o.sampler_steps),
+        contact_guidance=replace(ContactGuidance(), strength=o.contact_guidance),
+    )
     with stage("models"):
         report.models = m = models or load_models(*runs, options=options2, progress=stage.progress)
     cache = resume_dir(report.out, video, inp.num_frames, K.params(), inp.lens) if o.resume else None
@@ -642,6 +650,7 @@ def infer_command(
     lens: str | None = None,
     seed: int = 0,
     steps: int = 50,
+    contact_guidance: float = ContactGuidance().strength,
     gravitynet: Path | None = None,
     headnet: Path | None = None,
     diffusion: str = "default",
@@ -690,6 +699,8 @@ def infer_command(
             the ego video in side_by_side.mp4 is the undistorted one.
         seed: Diffusion sampler seed.
         steps: DDIM steps per 120-frame window.
+        contact_guidance: Strength of contact guidance (0 = off; at most 0.5): the diffusion sampler keeps
+            resting feet still while it denoises (head-relative models; not in the release).
         gravitynet: GravityNet run folder (default: the tiny-profile run).
         headnet: HeadNet run folder (default: the tiny-profile run).
         diffusion: Diffusion run: "default" (the shipped weights, weights/stage2_diffusion), "tiny" (the
@@ -712,6 +723,7 @@ def infer_command(
             samples=samples,
             seed=seed,
             sampler_steps=steps,
+            contact_guidance=contact_guidance,
             mapper=mapper,
             threads=threads,
             slam_stride=slam_stride,

@@ -43,7 +43,8 @@
 # 5. **Table 3**: body from the ground-truth head, every model on `data_tiny`'s unseen clips;
 # 6. a clip the model follows well, several bodies for its head trajectory;
 # 7. one window through the forward (noising) and reverse (denoising) process, DDPM-1000 and DDIM-50;
-# 8. what best of N buys, and 9. what fewer sampling steps cost.
+# 8. what best of N buys, 9. what fewer sampling steps cost, and 10. how the sampler keeps resting feet
+#    still (contact guidance).
 #
 # The tiny profile trains small models on `data_tiny` in a few minutes; its numbers show the method
 # working, not the paper's accuracy (that needs AMASS: `configs/full/50_diffusion.yaml`; held-out real
@@ -57,7 +58,7 @@ import numpy as np
 from IPython.display import Markdown, display
 
 from egoego_lib.body.head_relative import HeadWindowFrame, encode_body, head_condition
-from egoego_lib.conventions import HEAD
+from egoego_lib.conventions import HEAD, LEFT_TOE, TOE_HEIGHT_THRESHOLD
 from egoego_lib.eval.metrics import PAPER_METRICS, apd
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
@@ -76,6 +77,7 @@ from egoego_lib.motion import load_clips
 from egoego_lib.paths import resolve
 from egoego_lib.pipeline import Stage2Options, Stage2Predictor, head_of
 from egoego_lib.pipeline.diffusion_views import noised_bodies, reverse_process
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.train import cached_run, load_run, load_training_data, resolve_config
 from egoego_lib.viz import plot_skeleton
 from egoego_lib.viz.diagrams import denoiser_figure
@@ -94,6 +96,7 @@ samples = 8  # draws per head trajectory (the paper's Table 3: best of 200)
 ddim_steps = [5, 20, 50]  # DDIM samplers compared with the paper's DDPM-1000
 tradeoff_samples = 2
 tradeoff_clips = 2  # evaluation clips the sampler comparison runs on (DDPM-1000 is slow on a CPU)
+guidance_samples = 4  # draws per clip for the contact-guidance comparison (section 10)
 train_steps = {}  # e.g. {"diffusion": 3000}: override the profile's optimiser steps
 run_root = "outputs/runs"  # cache of trained runs, keyed by config and data
 run_dirs = {}  # e.g. {"diffusion": "outputs/runs/full_diffusion"}: use these trained runs, do not train
@@ -468,6 +471,82 @@ if "DDIM-50" in fast:
     )
 
 # %% [markdown]
+# ## 10. Feet that stay on the floor: contact guidance
+#
+# Foot skating (FS) counts how far a foot slides while it is low enough to bear weight. A body drawn from
+# the head alone rarely plants its feet dead still, and its legs can lag the head (they slide along). Two
+# remedies run by default here, neither in the release: the **foot lock**, which re-poses the legs of a
+# finished body by IK (any model), and **contact guidance** inside the diffusion sampler
+# (`egoego_lib.pipeline.guidance`): at every step of the later half of the schedule, the network's estimate
+# of the clean window is decoded to world feet, each foot joint near the floor has its horizontal path
+# pulled towards its neighbours in time (weighted by how firmly it rests), and the step goes on from the
+# corrected estimate. The denoising steps after a correction make the rest of the body agree with it, which
+# a post-process cannot do: the row *settled after* applies the same correction once to the finished body.
+# `--contact-guidance 0` (CLI) or `Stage2Options(contact_guidance=ContactGuidance(strength=0))` turns it off.
+
+# %%
+guidance_rows = {
+    "no contact guidance": ContactGuidance(strength=0.0),
+    "settled after (no denoising after it)": ContactGuidance(mode="after"),
+    "contact guidance (default)": ContactGuidance(),
+}
+guidance_results = {
+    label: evaluate_stage2(
+        eval_data,
+        [loaded["diffusion"]],
+        Stage2EvalConfig(
+            samples=guidance_samples,
+            seed=seed,
+            protocols=("first120",),
+            options=Stage2Options(sampler=sampler, contact_guidance=g),
+        ),
+        split=eval_split,
+        progress=False,
+    )[methods["diffusion"]]
+    for label, g in guidance_rows.items()
+}
+baseline_fs = {methods[k]: results[methods[k]]["FS"] for k in ("avatarposer", "kinpoly_head")}
+display(
+    Markdown(
+        markdown_table(
+            ["diffusion sampler", "FS", "MPJPE", "Accel"],
+            [[k, v["FS"], v["MPJPE"], v["Accel"]] for k, v in guidance_results.items()],
+            ".1f",
+        )
+        + "\n\nbaselines (section 5, foot lock on): "
+        + ", ".join(f"{k} FS {v:.1f}" for k, v in baseline_fs.items())
+    )
+)
+
+# %%
+plain = Stage2Predictor(
+    loaded["diffusion"], Stage2Options(sampler=sampler, contact_guidance=guidance_rows["no contact guidance"])
+).predict(*head_of(gt), 1, seed=seed)
+feet_of = {"ground truth": gt.joints.astype(np.float64), "no contact guidance": plain.joints[0]}
+feet_of["contact guidance"] = bodies["diffusion"].joints[0]
+fig, ax = plt.subplots(2, 1, figsize=(9, 4.6), sharex=True)
+for (label, j), style in zip(feet_of.items(), ("k-", "C1--", "C0-"), strict=True):
+    toe = j[:, LEFT_TOE]
+    ax[0].plot(tt, toe[:, 2] - toe[:, 2].min(), style, label=label)
+    ax[1].plot(tt[1:], np.linalg.norm(np.diff(toe[:, :2], axis=0), axis=-1) * gt.fps, style, label=label)
+ax[0].axhline(TOE_HEIGHT_THRESHOLD, color="0.6", lw=0.8)
+ax[0].set(ylabel="height above its lowest (m)", title=f"{clip.name}: left toe")
+ax[1].set(xlabel="time (s)", ylabel="horizontal speed (m/s)")
+ax[0].legend(fontsize=8)
+figs.show(fig, "contact_guidance_toe")
+off_fs, on_fs = (guidance_results[k]["FS"] for k in ("no contact guidance", "contact guidance (default)"))
+display(
+    Markdown(
+        f"On `{eval_data}:{eval_split}` contact guidance takes the diffusion model's foot skating from "
+        f"{off_fs:.1f} to {on_fs:.1f} mm (the same correction after the fact: "
+        f"{guidance_results['settled after (no denoising after it)']['FS']:.1f}); MPJPE "
+        f"{guidance_results['no contact guidance']['MPJPE']:.0f} -> "
+        f"{guidance_results['contact guidance (default)']['MPJPE']:.0f} mm. The grey line is FS's toe height "
+        "threshold: below it a toe counts as resting, and its speed there is what FS adds up."
+    )
+)
+
+# %% [markdown]
 # ## Reproduced vs paper
 #
 # First 120 frames per clip. The paper's numbers are on AMASS (HuMoR test split) with models trained on
@@ -505,6 +584,9 @@ display(
 # * The diffusion model draws several different bodies for one head trajectory (APD); the best-of-N oracle
 #   is what the paper's Table 3 reports for EgoEgo (N = 200), so the single-sample row is the honest one
 #   (section 8 shows how much the oracle adds).
+# * Resting feet are kept still twice over: inside the sampler (contact guidance, section 10: the
+#   denoiser makes the body agree with each correction) and after it (the foot lock); neither is in the
+#   release, both are switches.
 # * `egoego body HEAD.npz --run default` uses the shipped weights trained on real captures
 #   (`weights/stage2_diffusion/PROVENANCE.md`); held-out numbers: `bench/bench_stage2_accuracy.py`.
 
@@ -540,6 +622,7 @@ assert all(np.all(np.diff(c, axis=1) <= 0) for c in curves.values()), "best of N
 assert results[best]["MPJPE"] <= diff["MPJPE"] + 1e-9  # an oracle never loses to the mean
 assert diversity > 1.0, "the diffusion model should draw different bodies for one head"
 assert speedup is None or speedup > 5, "DDIM-50 makes 20x fewer denoiser calls than DDPM-1000"
+assert on_fs < off_fs, "contact guidance should lower the diffusion model's foot skating"
 record_figures(
     out,
     **{f"{m}_{k}": results[methods[k]][m] for k in loaded for m in PAPER_METRICS},
@@ -551,4 +634,5 @@ record_figures(
     best_of_n_mpjpe={k: [round(float(v), 2) for v in c.mean(0)] for k, c in curves.items()},
     ddpm_seconds_per_window=fast["DDPM-1000"]["seconds_per_window"],
     ddim50_speedup=speedup,
+    FS_diffusion_by_guidance={k: v["FS"] for k, v in guidance_results.items()},
 )

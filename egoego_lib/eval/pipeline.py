@@ -51,6 +51,7 @@ from egoego_lib.eval.stage1 import evaluate_sequence, relations_markdown, sequen
 from egoego_lib.eval.stage2 import sampler_label
 from egoego_lib.models import SamplerConfig
 from egoego_lib.paths import resolve
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.pipeline.stage1 import Stage1Models, Stage1Options
 from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options, Stage2Predictor, head_of
 from egoego_lib.pipeline.video_baselines import StartPose, VideoBaselinePredictor
@@ -162,6 +163,7 @@ def release_stage2_options() -> Stage2Options:
         blend=0,
         joints="fk",
         foot_lock="off",
+        contact_guidance=ContactGuidance(strength=0.0),
     )
 
 
@@ -174,6 +176,11 @@ def stage2_label(options: Stage2Options, representation: str, timesteps: int = 1
     return (
         f"{sampler}, {representation} representation, window {options.window}, prefix {options.overlap}"
         f" ({s.prefix}), cross-fade {options.blend}, stride {options.stride}, foot lock {options.foot_lock}"
+        + (
+            f", contact guidance {options.contact_guidance.strength:g}"
+            if representation != "official"
+            else ""
+        )
         + (" = the release's stage 2" if release else "")
     )
 

@@ -40,6 +40,7 @@ from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.importer import ImportOptions, import_sources
 from egoego_lib.motion.registry import clip_paths
 from egoego_lib.paths import OUTPUTS, REPO_ROOT, resolve
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.pipeline.stage2 import Stage2Options, Stage2Predictor, head_of, window_starts
 from egoego_lib.progress import tqdm
 from egoego_lib.train.checkpoint import LoadedRun, load_run
@@ -309,6 +310,7 @@ def evaluate_stage2_command(
     protocol: list[Literal["first120", "whole"]] | None = None,
     sampler: Literal["ddpm", "ddim"] = "ddim",
     steps: int = 50,
+    contact_guidance: float = ContactGuidance().strength,
     seed: int = 0,
     progress: bool = True,
 ) -> int:
@@ -326,13 +328,18 @@ def evaluate_stage2_command(
         protocol: first120 (paper Table 3) and/or whole (sliding windows); default both.
         sampler: ddpm (all 1000 steps, the paper) or ddim.
         steps: DDIM steps.
+        contact_guidance: Strength of contact guidance (0 = off; at most 0.5): the diffusion sampler keeps
+            resting feet still while it denoises (head-relative models; not in the release).
         seed: Seed of the draws.
         progress: Show progress bars.
     """
     cfg = Stage2EvalConfig(
         samples=samples,
         protocols=tuple(protocol) if protocol else ("first120", "whole"),
-        options=Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps)),
+        options=Stage2Options(
+            sampler=SamplerConfig(method=sampler, steps=steps),
+            contact_guidance=replace(ContactGuidance(), strength=contact_guidance),
+        ),
         seed=seed,
     )
     from egoego_lib.pipeline.registry import resolve_run

@@ -339,9 +339,13 @@ class HeadDiffusion(nn.Module):
         generator: torch.Generator | None = None,
         sampler: SamplerConfig | None = None,
         trace: Callable[[int, Tensor], None] | None = None,
+        guide: Callable[[int, Tensor], Tensor] | None = None,
     ) -> Float[Tensor, "B T 198"]:
         """One window per batch row from its condition. ``trace(t, x0_hat)``, when given, sees the network's
-        x0 estimate at every step it takes (diffusion step ``t``, 999 down to 0): what notebook 50 draws."""
+        x0 estimate at every step it takes (diffusion step ``t``, 999 down to 0): what notebook 50 draws.
+        ``guide(t, x0_hat)``, when given, returns a corrected estimate that the step goes on from (the
+        pipeline's contact guidance, :mod:`egoego_lib.pipeline.guidance`); it sees the whole x0 (with the
+        head-only prior, prior + residual)."""
         s = sampler or self.config.sampler
         B, T, C = cond.shape
         D = POSE_DIMS
@@ -384,6 +388,8 @@ class HeadDiffusion(nn.Module):
                 free = self._x0(self._denoise(x, tt, torch.zeros_like(cond), valid).float(), x, tt)
                 out = free + s.guidance * (out - free)
             out = out.clamp(-1.0, 1.0) if clip else out
+            if guide is not None:
+                out = guide(t, out + offset) - offset
             if trace is not None:
                 trace(t, out + offset)
             return out

@@ -110,7 +110,8 @@ def reverse_process(
 ) -> dict[int, Float[Array, "T 22 3"]]:
     """Sample the window of ``clip`` from its head condition with ``sampler`` and return the network's x0
     estimate, decoded, at the visited step nearest each step in ``keep`` (keys: the steps actually visited,
-    in the order the sampler visits them: from high noise to none)."""
+    in the order the sampler visits them: from high noise to none). The predictor's contact guidance, when
+    it guides, acts on the estimates as it does in ``predictor.predict``."""
     model = _diffusion(predictor)
     w = encode_window(predictor, clip)
     L = predictor.options.window
@@ -125,6 +126,7 @@ def reverse_process(
         generator=torch.Generator().manual_seed(seed),
         sampler=sampler,
         trace=lambda t, x0: seen.__setitem__(t, x0[0, : w.num_frames].clone()),
+        guide=predictor.window_guide(w.p, w.frame),
     )
     visited = np.array(sorted(seen, reverse=True))
     chosen = []

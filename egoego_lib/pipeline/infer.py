@@ -12,7 +12,7 @@ the body is drawn. Only the main segment's gauge has that similarity: points of 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -23,6 +23,7 @@ from jaxtyping import Float, UInt8
 from egoego_lib.atomic import atomic_write
 from egoego_lib.conventions import FPS, NUM_JOINTS
 from egoego_lib.geometry.transforms import Sim3
+from egoego_lib.pipeline.guidance import ContactGuidance
 from egoego_lib.pipeline.registry import DEFAULT, TINY, resolve_run
 from egoego_lib.pipeline.stage1 import HeadEstimate, Stage1Models
 from egoego_lib.pipeline.stage2 import BodySamples, Stage2Options, Stage2Predictor
@@ -214,6 +215,7 @@ def body_command(
     steps: int = 50,
     sampler: Literal["ddim", "ddpm"] = "ddim",
     temperature: float | None = None,
+    contact_guidance: float = ContactGuidance().strength,
     progress: bool = True,
 ) -> int:
     """Full-body motion from a head trajectory (EgoEgo's stage 2 alone), e.g. a head track from `egoego head`,
@@ -233,6 +235,8 @@ def body_command(
         sampler: ddim or ddpm (all 1000 steps, the paper's).
         temperature: Scale of the starting noise (0: the model's most likely body, 1: the release's
             sampler); default 0.3 for head-relative runs, 1 for official ones.
+        contact_guidance: Strength of contact guidance (0 = off; at most 0.5): the diffusion sampler keeps
+            resting feet still while it denoises (head-relative models; not in the release).
         progress: Show progress while a missing tiny run trains.
     """
     import sys
@@ -245,7 +249,10 @@ def body_command(
         run_dir, _ = resolve_run(run, "diffusion", progress)
         predictor = Stage2Predictor(
             load_run(run_dir),
-            Stage2Options(sampler=SamplerConfig(method=sampler, steps=steps, temperature=temperature)),
+            Stage2Options(
+                sampler=SamplerConfig(method=sampler, steps=steps, temperature=temperature),
+                contact_guidance=replace(ContactGuidance(), strength=contact_guidance),
+            ),
         )
         body = predictor.predict(p, R, samples, seed)
     except (ValueError, OSError, CheckpointError) as e:

@@ -58,6 +58,7 @@ from egoego_lib.geometry.rotations import matrix_to_rot6d, orthonormalize, quat_
 from egoego_lib.models import HeadDiffusion, SamplerConfig
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.motion.foot_lock import foot_lock
+from egoego_lib.pipeline.guidance import ContactGuidance, Guide, contact_guide, settle_body
 from egoego_lib.progress import tqdm
 from egoego_lib.train.checkpoint import LoadedRun, load_run
 
@@ -86,6 +87,11 @@ class Stage2Options:
     foot_lock: Literal["auto", "on", "off"] = "auto"
     """Keep resting feet still by two-bone IK of the legs (:mod:`egoego_lib.motion.foot_lock`; not in
     the release). ``auto``: on for the head-relative representations, off for ``official``."""
+    contact_guidance: ContactGuidance = field(default_factory=ContactGuidance)
+    """Keep resting feet still *while* the diffusion model samples (:mod:`egoego_lib.pipeline.guidance`;
+    not in the release). On by default for head-relative diffusion models; the release's representation
+    and the regression baselines are not guided (``mode="after"`` corrects any model's finished body).
+    ``ContactGuidance(strength=0)``: off."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Where the model runs (``auto``: the GPU if there is one). Random draws are made on the CPU, so a
     seed gives the same samples on either device (up to floating point)."""
@@ -262,10 +268,12 @@ class Stage2Predictor:
             return "fk" if self.representation == "official" else "predicted"
         return j
 
-    def _model_predict(self, cond: torch.Tensor, valid: torch.Tensor, prefix, generator) -> torch.Tensor:
+    def _model_predict(
+        self, cond: torch.Tensor, valid: torch.Tensor, prefix, generator, guide: Guide | None = None
+    ) -> torch.Tensor:
         model = self.run.model
         if isinstance(model, HeadDiffusion):
-            return model.predict(cond, valid, prefix, generator, sampler=self.options.sampler)
+            return model.predict(cond, valid, prefix, generator, sampler=self.options.sampler, guide=guide)
         return model.predict(cond, valid, prefix, generator)  # type: ignore[operator]
 
     def predict(
@@ -324,6 +332,7 @@ class Stage2Predictor:
                 torch.from_numpy(valid).expand(n_draw, -1).contiguous().to(self.device),
                 None if prefix is None else prefix.to(self.device),
                 gen,
+                self.window_guide(p[s:e], frame),
             )
             wj, wr = codec.decode(x[:, : e - s].double().cpu().numpy(), p[s:e], R[s:e], frame)
             B = max(0, min(o.blend, covered - s - K))
@@ -344,6 +353,9 @@ class Stage2Predictor:
             covered = e
             bar.update(1)
         bar.close()
+        g = o.contact_guidance
+        if g.enabled and g.mode == "after":
+            joints = settle_body(joints, g)
         if self.foot_locked:
             for i in range(n_draw):
                 joints[i], rots[i], _ = foot_lock(joints[i], rots[i], fk=self.joints_mode == "fk")
@@ -351,6 +363,26 @@ class Stage2Predictor:
             joints = np.repeat(joints, num_samples, axis=0)
             rots = np.repeat(rots, num_samples, axis=0)
         return BodySamples(joints=joints, rotations=rots, method=self.method)
+
+    @property
+    def guided(self) -> bool:
+        """Whether the sampler is guided: contact guidance in mode ``sampler`` on a head-relative diffusion
+        model (the release's representation does not hang the body from the given head)."""
+        g = self.options.contact_guidance
+        return (
+            g.enabled
+            and g.mode == "sampler"
+            and isinstance(self.run.model, HeadDiffusion)
+            and isinstance(self.codec, HeadRelativeCodec)
+        )
+
+    def window_guide(self, p: Array, frame) -> Guide | None:
+        """The contact guide of one window (head positions ``p``, the codec's frame), or None."""
+        if not self.guided:
+            return None
+        model = self.run.model
+        assert isinstance(model, HeadDiffusion) and isinstance(self.codec, HeadRelativeCodec)
+        return contact_guide(self.options.contact_guidance, self.codec.normalizer, p, frame, model.timesteps)
 
     @property
     def foot_locked(self) -> bool:

@@ -30,6 +30,7 @@ import pytest
 from egoego_lib.cli import main
 from egoego_lib.motion.clip import MotionClip
 from egoego_lib.paths import DATA_TINY
+from egoego_lib.pipeline.stage2 import save_head_track
 from egoego_lib.render.io import write_video
 from tests.factories import canonical_bvh_text, random_local_rotations
 
@@ -541,6 +542,21 @@ def import_garbage_npz(tmp, mp):
 @case("6 wording", 2, r"^error: options: --steps must be >= 1, got 0")
 def infer_steps_zero(tmp, mp):
     return run("infer", tmp / "v.mp4", "--out", tmp / "out", "--steps", "0"), nothing
+
+
+@case("6 wording", 2, r"^error: options: --contact-guidance must be in \[0, 0\.5\], got 0\.9")
+def infer_contact_guidance_too_strong(tmp, mp):
+    return run("infer", tmp / "v.mp4", "--out", tmp / "out", "--contact-guidance", "0.9"), nothing
+
+
+@case("6 wording", 2, r"^error: contact guidance strength must be in \[0, 0\.5\], got -1\.0")
+def body_contact_guidance_negative(tmp, mp):
+    track = save_head_track(tmp / "head.npz", np.zeros((5, 3)), np.broadcast_to(np.eye(3), (5, 3, 3)))
+
+    def no_body() -> None:
+        assert not (tmp / "b.npz").exists(), "a body was written"
+
+    return run("body", track, "--out", tmp / "b.npz", "--contact-guidance", "-1", "--no-progress"), no_body
 
 
 @case("6 wording", 2, r"^error: options: --threads must be >= 1, got 0")

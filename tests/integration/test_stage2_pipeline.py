@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -32,6 +33,7 @@ from egoego_lib.pipeline import (
     save_head_track,
     window_starts,
 )
+from egoego_lib.pipeline.guidance import ContactGuidance, settle_body
 from egoego_lib.train import load_run, train_command
 from tests.unit.test_train import small_data
 
@@ -70,7 +72,7 @@ def _oracle(predictor: Stage2Predictor, clip: MotionClip, T: int):
     starts = iter(window_starts(T, o.window, o.overlap + o.blend))
     codec = predictor.codec
 
-    def model(cond, valid, prefix, generator):
+    def model(cond, valid, prefix, generator, guide=None):
         s = next(starts)
         e = min(s + predictor.options.window, T)
         x = np.zeros((predictor.options.window, 198))
@@ -102,6 +104,28 @@ def test_oracle_model_reproduces_the_clip_through_windows(runs, T, joints, blend
     assert out.joints.shape == (2, T, 22, 3) and out.rotations.shape == (2, T, 22, 3, 3)
     np.testing.assert_allclose(out.joints, np.broadcast_to(J, out.joints.shape), atol=2e-4)
     np.testing.assert_allclose(out.rotations, np.broadcast_to(R, out.rotations.shape), atol=2e-4)
+
+
+def test_contact_guidance_runs_in_the_head_relative_sampler_and_after_any_model(runs):
+    """Default options guide a head-relative diffusion run's sampler (a different, still head-exact
+    body), never the release's representation or a baseline; mode "after" settles any finished body."""
+    clip = load_clips(DATA_TINY, "train")[1]  # 01_03, two windows of it
+    p, R = head_of(clip.slice(0, 150))
+    off = Stage2Options(contact_guidance=ContactGuidance(strength=0.0), foot_lock="off")
+    on = replace(off, contact_guidance=ContactGuidance())
+    assert ContactGuidance().enabled and Stage2Options().contact_guidance == ContactGuidance()
+    for name, guided in (("diffusion", True), ("official", False), ("avatarposer", False)):
+        assert Stage2Predictor(load_run(runs[1][name]), on).guided is guided, name
+    run = load_run(runs[1]["diffusion"])
+    plain = Stage2Predictor(run, off).predict(p, R, 2, seed=4)
+    guided = Stage2Predictor(run, on).predict(p, R, 2, seed=4)
+    assert np.abs(guided.joints - plain.joints).max() > 1e-4
+    np.testing.assert_allclose(guided.joints[:, :, HEAD], np.broadcast_to(p, (2, *p.shape)), atol=1e-9)
+    after = replace(off, contact_guidance=ContactGuidance(mode="after"))
+    ap = load_run(runs[1]["avatarposer"])
+    base = Stage2Predictor(ap, off).predict(p, R, 1)
+    settled = Stage2Predictor(ap, after).predict(p, R, 1)
+    np.testing.assert_allclose(settled.joints, settle_body(base.joints, ContactGuidance()), atol=1e-9)
 
 
 def test_window_starts_cover_the_input_with_the_official_overlap():
