@@ -58,7 +58,7 @@ import numpy as np
 from IPython.display import Markdown, display
 
 from egoego_lib.body.head_relative import HeadWindowFrame, encode_body, head_condition
-from egoego_lib.conventions import HEAD, LEFT_TOE, TOE_HEIGHT_THRESHOLD
+from egoego_lib.conventions import HEAD, LEFT_TOE, RIGHT_TOE, TOE_HEIGHT_THRESHOLD
 from egoego_lib.eval.metrics import PAPER_METRICS, apd
 from egoego_lib.eval.report import markdown_table
 from egoego_lib.eval.stage2 import (
@@ -490,7 +490,7 @@ guidance_rows = {
     "settled after (no denoising after it)": ContactGuidance(mode="after"),
     "contact guidance (default)": ContactGuidance(),
 }
-guidance_results = {
+guidance_runs = {
     label: evaluate_stage2(
         eval_data,
         [loaded["diffusion"]],
@@ -502,9 +502,10 @@ guidance_results = {
         ),
         split=eval_split,
         progress=False,
-    )[methods["diffusion"]]
+    )
     for label, g in guidance_rows.items()
 }
+guidance_results = {k: r[methods["diffusion"]] for k, r in guidance_runs.items()}
 baseline_fs = {methods[k]: results[methods[k]]["FS"] for k in ("avatarposer", "kinpoly_head")}
 display(
     Markdown(
@@ -518,19 +519,45 @@ display(
     )
 )
 
+# %% [markdown]
+# The clip where guidance changes foot skating most, and its foot that changes most: height (top) and
+# horizontal speed (bottom) of the toe, for the ground truth and one draw with and without guidance (same
+# seed, same starting noise). Where the unguided foot slides fast while it is low, the guided one is held
+# still and then catches up with the body once it lifts: the correction is eased out over a few frames,
+# but a short burst of speed remains (the Accel column above is its cost).
+
 # %%
-plain = Stage2Predictor(
-    loaded["diffusion"], Stage2Options(sampler=sampler, contact_guidance=guidance_rows["no contact guidance"])
-).predict(*head_of(gt), 1, seed=seed)
-feet_of = {"ground truth": gt.joints.astype(np.float64), "no contact guidance": plain.joints[0]}
-feet_of["contact guidance"] = bodies["diffusion"].joints[0]
+fs_of = {
+    k: {c: m["FS"] for c, m in r["_per_clip"][methods["diffusion"]].items()} for k, r in guidance_runs.items()
+}
+feet_clip_name = max(
+    fs_of["no contact guidance"],
+    key=lambda c: fs_of["no contact guidance"][c] - fs_of["contact guidance (default)"][c],
+)
+feet_clip = next(c for c in clips if c.name == feet_clip_name)
+feet_gt = feet_clip.slice(0, min(120, feet_clip.num_frames))
+feet_of = {"ground truth": feet_gt.joints.astype(np.float64)}
+for label in ("no contact guidance", "contact guidance (default)"):
+    options = Stage2Options(sampler=sampler, contact_guidance=guidance_rows[label])
+    body_k = Stage2Predictor(loaded["diffusion"], options).predict(*head_of(feet_gt), 1, seed=seed)
+    feet_of[label] = body_k.joints[0]
+toe = max(
+    (LEFT_TOE, RIGHT_TOE),
+    key=lambda j: np.abs(
+        feet_of["no contact guidance"][:, j] - feet_of["contact guidance (default)"][:, j]
+    ).sum(),
+)
 fig, ax = plt.subplots(2, 1, figsize=(9, 4.6), sharex=True)
+t_feet = np.arange(feet_gt.num_frames) / feet_gt.fps
 for (label, j), style in zip(feet_of.items(), ("k-", "C1--", "C0-"), strict=True):
-    toe = j[:, LEFT_TOE]
-    ax[0].plot(tt, toe[:, 2] - toe[:, 2].min(), style, label=label)
-    ax[1].plot(tt[1:], np.linalg.norm(np.diff(toe[:, :2], axis=0), axis=-1) * gt.fps, style, label=label)
+    path = j[:, toe]
+    ax[0].plot(t_feet, path[:, 2] - path[:, 2].min(), style, label=label)
+    ax[1].plot(
+        t_feet[1:], np.linalg.norm(np.diff(path[:, :2], axis=0), axis=-1) * feet_gt.fps, style, label=label
+    )
 ax[0].axhline(TOE_HEIGHT_THRESHOLD, color="0.6", lw=0.8)
-ax[0].set(ylabel="height above its lowest (m)", title=f"{clip.name}: left toe")
+side = "left" if toe == LEFT_TOE else "right"
+ax[0].set(ylabel="height above its lowest (m)", title=f"{feet_clip_name}: {side} toe")
 ax[1].set(xlabel="time (s)", ylabel="horizontal speed (m/s)")
 ax[0].legend(fontsize=8)
 figs.show(fig, "contact_guidance_toe")

@@ -98,6 +98,21 @@ def test_a_guided_window_decodes_to_the_settled_world_feet():
     np.testing.assert_allclose(after[:, :, HEAD], p[None].repeat(2, 0), atol=1e-12)
 
 
+def test_eased_corrections_keep_the_rest_and_release_the_foot_without_a_jump():
+    T = 30
+    feet = torch.zeros(1, T, 4, 3, dtype=torch.float64)
+    feet[..., 0] = torch.linspace(0.0, 1.5, T, dtype=torch.float64)[None, :, None]  # sliding at 1.5 m/s
+    feet[:, 15:, :, 2] = 0.3  # on the floor for 15 frames, then lifted
+    hard = settle_feet(feet, ContactGuidance(ease=0, floor_quantile=0.0))
+    eased = settle_feet(feet, ContactGuidance(ease=4, floor_quantile=0.0))
+    torch.testing.assert_close(eased[:, :15], hard[:, :15])  # resting frames keep their full correction
+    torch.testing.assert_close(hard[:, 15:], feet[:, 15:])  # without easing, the lifted foot is left alone
+    # ... so it jumps back to its own path at the first lifted frame; easing spreads that over a few frames
+    assert np.linalg.norm(eased[:, 15:, 0, :2] - feet[:, 15:, 0, :2], axis=-1).max() > 0.01
+    steps = lambda a: (a[0, 1:, 0, :2] - a[0, :-1, 0, :2]).norm(dim=-1).max().item()  # noqa: E731
+    assert steps(eased) < 0.8 * steps(hard)
+
+
 def test_settle_body_moves_only_the_feet():
     rng = np.random.default_rng(0)
     j = rng.normal(0, 0.01, (2, 10, NUM_JOINTS, 3))
@@ -125,7 +140,14 @@ def test_the_sampler_goes_on_from_the_guided_estimate():
 
 @pytest.mark.parametrize(
     "kw",
-    [{"strength": -0.1}, {"strength": 0.6}, {"iterations": 0}, {"start": 0.0}, {"mode": "before"}],
+    [
+        {"strength": -0.1},
+        {"strength": 0.6},
+        {"iterations": 0},
+        {"start": 0.0},
+        {"mode": "before"},
+        {"ease": -1},
+    ],
 )
 def test_bad_guidance_settings_are_refused(kw):
     with pytest.raises(ValueError, match="contact guidance"):
