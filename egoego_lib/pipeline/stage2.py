@@ -238,6 +238,11 @@ class Stage2Predictor:
         self.device = torch.device("cuda" if cuda else "cpu")
         run.model.to(self.device)
         self.codec = window_codec(run)
+        if o.contact_guidance.enabled and o.contact_guidance.mode == "after" and self.joints_mode == "fk":
+            raise ValueError(
+                "contact guidance mode 'after' moves joint positions, which joints='fk' recomputes from "
+                "the rotations: use joints='predicted' (or the sampler mode)"
+            )
 
     @classmethod
     def from_run(cls, run_dir: str | Path, options: Stage2Options | None = None, use_ema: bool = True):

@@ -126,6 +126,8 @@ def test_contact_guidance_runs_in_the_head_relative_sampler_and_after_any_model(
     base = Stage2Predictor(ap, off).predict(p, R, 1)
     settled = Stage2Predictor(ap, after).predict(p, R, 1)
     np.testing.assert_allclose(settled.joints, settle_body(base.joints, ContactGuidance()), atol=1e-9)
+    with pytest.raises(ValueError, match="joints='fk'"):
+        Stage2Predictor(ap, replace(after, joints="fk"))
 
 
 def test_window_starts_cover_the_input_with_the_official_overlap():
