@@ -119,7 +119,8 @@ def smooth_resting(
 def settle_feet(feet: Float[Tensor, "B T 4 3"], config: ContactGuidance) -> Float[Tensor, "B T 4 3"]:
     """World ankles and toes (:data:`~egoego_lib.conventions.FOOT_JOINTS` order) with the resting ones held
     still: the body's floor (``floor_quantile`` of its toe heights), rest weights from the heights, then
-    :func:`smooth_resting` of the horizontal trajectories; heights are kept."""
+    :func:`smooth_resting` of the horizontal trajectories, eased in and out by :func:`ease_correction`;
+    heights are kept."""
     assert feet.ndim == 4 and feet.shape[2:] == (4, 3)
     B = feet.shape[0]
     thresholds = torch.tensor(
