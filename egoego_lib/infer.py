@@ -65,7 +65,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -78,7 +78,7 @@ from egoego_lib.conventions import FPS
 from egoego_lib.errors import nearest_existing
 from egoego_lib.export import FORMATS, ExportFormat, export_clip, export_name
 from egoego_lib.models import SamplerConfig, flow_features
-from egoego_lib.pipeline.guidance import ContactGuidance
+from egoego_lib.pipeline.guidance import MAX_STRENGTH, ContactGuidance
 from egoego_lib.pipeline.infer import (
     InferModels,
     camera_track,
@@ -180,8 +180,10 @@ class InferOptions:
             raise ValueError(f"--samples must be >= 1, got {self.samples}")
         if self.sampler_steps < 1:
             raise ValueError(f"--steps must be >= 1, got {self.sampler_steps}")
-        if not 0.0 <= self.contact_guidance <= 0.5:
-            raise ValueError(f"--contact-guidance must be in [0, 0.5], got {self.contact_guidance}")
+        if not 0.0 <= self.contact_guidance <= MAX_STRENGTH:
+            raise ValueError(
+                f"--contact-guidance must be in [0, {MAX_STRENGTH}], got {self.contact_guidance}"
+            )
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
         if self.threads < 1:
@@ -522,7 +524,7 @@ def _run(
         )
     options2 = Stage2Options(
         sampler=SamplerConfig(method="ddim", steps=o.sampler_steps),
-        contact_guidance=replace(ContactGuidance(), strength=o.contact_guidance),
+        contact_guidance=ContactGuidance(strength=o.contact_guidance),
     )
     with stage("models"):
         report.models = m = models or load_models(*runs, options=options2, progress=stage.progress)

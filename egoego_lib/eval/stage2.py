@@ -338,7 +338,7 @@ def evaluate_stage2_command(
         protocols=tuple(protocol) if protocol else ("first120", "whole"),
         options=Stage2Options(
             sampler=SamplerConfig(method=sampler, steps=steps),
-            contact_guidance=replace(ContactGuidance(), strength=contact_guidance),
+            contact_guidance=ContactGuidance(strength=contact_guidance),
         ),
         seed=seed,
     )

@@ -41,10 +41,12 @@ from jaxtyping import Float
 from torch import Tensor
 
 from egoego_lib.body.head_relative import HeadWindowFrame, ZScoreNormalizer
-from egoego_lib.conventions import FOOT_JOINTS, LEFT_ANKLE, POS_DIMS, RIGHT_ANKLE
+from egoego_lib.conventions import FOOT_JOINTS, LEFT_ANKLE, NUM_JOINTS, POS_DIMS, RIGHT_ANKLE
 from egoego_lib.geometry.gravity import yaw_rotation
 
 Array = np.ndarray
+MAX_STRENGTH = 0.5
+"""Largest smoothing step (a firmly resting foot moves half way to its neighbours' mean per pass)."""
 Guide = Callable[[int, Tensor], Tensor]
 """``guide(t, x0_hat) -> x0_hat'``: called by the sampler at diffusion step t with its (B, T, 198) estimate."""
 
@@ -74,8 +76,8 @@ class ContactGuidance:
     correction with no denoising step after it: the reference that shows what the sampler adds)."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.strength <= 0.5:
-            raise ValueError(f"contact guidance strength must be in [0, 0.5], got {self.strength}")
+        if not 0.0 <= self.strength <= MAX_STRENGTH:
+            raise ValueError(f"contact guidance strength must be in [0, {MAX_STRENGTH}], got {self.strength}")
         if self.iterations < 1:
             raise ValueError(f"contact guidance iterations must be >= 1, got {self.iterations}")
         if not 0.0 < self.start <= 1.0:
@@ -187,7 +189,7 @@ def contact_guide(
 def settle_body(joints: Float[Array, "N T 22 3"], config: ContactGuidance) -> Float[Array, "N T 22 3"]:
     """:func:`settle_feet` on finished bodies (``mode="after"``, any model): only ankles and toes move."""
     j = np.asarray(joints, dtype=np.float64)
-    assert j.ndim == 4 and j.shape[2:] == (22, 3)
+    assert j.ndim == 4 and j.shape[2:] == (NUM_JOINTS, 3)
     if j.shape[1] < 2:
         return j.copy()
     idx = list(FOOT_JOINTS)

@@ -12,7 +12,7 @@ the body is drawn. Only the main segment's gauge has that similarity: points of 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -251,7 +251,7 @@ def body_command(
             load_run(run_dir),
             Stage2Options(
                 sampler=SamplerConfig(method=sampler, steps=steps, temperature=temperature),
-                contact_guidance=replace(ContactGuidance(), strength=contact_guidance),
+                contact_guidance=ContactGuidance(strength=contact_guidance),
             ),
         )
         body = predictor.predict(p, R, samples, seed)
