@@ -62,7 +62,11 @@ class DenoiserConfig:
         if name == "paper":
             return cls()
         # tiny: d_model must exceed the 198 + condition dims a frame token carries in, or the network cannot
-        # even pass its noisy input through (d_model 192 left a floor on the error at every noise level)
+        # even pass its noisy input through (d_model 192 left a floor on the error at every noise level).
+        # Depth for width at the same ~1.15 M parameters does not pay (benchmark recipe, 6000 steps, CMU
+        # subjects 05/06/08 held out, first 120 frames, 2 draws, MPJPE mm of DDIM-50 / of one DDIM step):
+        # 2 x 240 (this) 133.9 / 131.6, 3 x 200 148.8 / 134.5, 4 x 176 139.1 / 130.6; nor does a local
+        # attention band (each frame sees +-8 / +-20 frames and the step token): 133.6 / 130.4, 139.0 / 131.4.
         return cls(n_layers=2, n_heads=4, d_k=60, d_model=240, d_ff=480, dropout=0.0, time_hidden=240)
 
     @property
