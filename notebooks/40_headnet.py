@@ -338,9 +338,11 @@ write_json_atomic(out / "stage1_metrics.json", metrics)
 # The full model throws SLAM's rotations away, even where SLAM tracks well (and on these renders it
 # mostly does). The fused row keeps the full model's translation and integrates, frame pair by frame pair,
 # SLAM's relative head rotation where both frames are in SLAM's main segment and its step agrees with
-# HeadNet's within 3 degrees; across a SLAM outlier frame it interpolates between SLAM's poses on either
-# side when HeadNet or SLAM's neighbouring steps vouch for them, and it takes HeadNet's angular velocity
-# elsewhere (a jump of SLAM's map, lost frames). Inside a consistent stretch it is SLAM's own rotation.
+# HeadNet's within 5 degrees (chosen on sequences of unseen motions outside the test split); across a
+# SLAM outlier frame it interpolates between SLAM's poses on either side when HeadNet or SLAM's
+# neighbouring steps vouch for them, and it takes HeadNet's angular velocity elsewhere (a jump of SLAM's
+# map, lost frames). It starts where SLAM's rows start (official: the true head rotation at SLAM's first
+# frame), and inside a consistent stretch it is SLAM's own rotation.
 # It is reported as its own row, never in place of the paper's full model, beside the two rotations it
 # chooses between in the same world (SLAM's: the +S+G row); the plot marks the pairs that took HeadNet's
 # step. A switch cannot undo SLAM's slow, locally consistent drift (each step agrees with HeadNet's), nor

@@ -16,8 +16,9 @@ The hybrid track (:func:`hybrid_tracks`), Table 4's rows:
 * ``full``: ``slam+S+G``'s translation, HeadNet's rotations (integrated angular velocity).
 
 Beyond the paper, never in place of its rows (:data:`FUSED_ROW`, issue 19 item 4): ``fused`` has
-``full``'s translation and a rotation integrated from the same start as ``full``'s, frame pair by frame
-pair, from SLAM's relative head rotation where SLAM's tracking is consistent (both frames in its main
+``full``'s translation and a rotation integrated from the start of SLAM's rows (``official``: the
+ground-truth head rotation at SLAM's first frame, as ``load_slam_res_and_align_first``; ``gt_free``: the
+same start as ``full``), frame pair by frame pair, from SLAM's relative head rotation where SLAM's tracking is consistent (both frames in its main
 segment and its rotation step within :data:`FUSION_TOLERANCE_DEG` of HeadNet's), across SLAM's outlier
 frames from SLAM's poses on either side when HeadNet or SLAM's neighbouring steps agree with them, and
 from HeadNet's angular velocity elsewhere (a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one
@@ -99,10 +100,13 @@ ROW_NAMES: dict[str, str] = {
 }
 FUSED_ROW = "fused"
 """The row beyond the paper (module docstring); :func:`hybrid_tracks` returns it beside :data:`ROWS`."""
-FUSION_TOLERANCE_DEG = 3.0
+FUSION_TOLERANCE_DEG = 5.0
 """Largest angle (degrees per frame pair) between SLAM's and HeadNet's rotation steps for which the fused
-rotation takes SLAM's: 90 deg/s, three times HeadNet's mean angular-velocity error on ARES-tiny (about
-30 deg/s), far below a relocalization jump."""
+rotation takes SLAM's: 150 deg/s, five times HeadNet's mean angular-velocity error on ARES-tiny (about
+30 deg/s), well below a relocalization jump. Chosen on validation sequences, not on the test split: the 8
+ARES-tiny sequences that show test motions in training rooms, which HeadNet never trains on (official
+O_head of the fused row with tolerances 3 / 5 / 8 / 12 degrees: 0.147 / 0.122 / 0.134 / 0.128; SLAM's
+0.128). Below 5 degrees single HeadNet errors in fast motion replace SLAM's good steps."""
 HEAD_FORWARD = np.array([0.0, 0.0, 1.0])
 """The head's forward axis in its rest frame (SMPL: +z)."""
 FACING = np.array([0.0, -1.0, 0.0])
@@ -342,7 +346,8 @@ def hybrid_tracks(
         out["slam+S+G"] = HeadTrack(P, R_slam_rows, frames)
         R0 = np.asarray(gt_T_world_head)[0, :3, :3]  # GT frame 0
         out["full"] = HeadTrack(P, _integrate_from(R0, 0, ev.omega, ev.fps)[frames], frames)
-        out[FUSED_ROW] = HeadTrack(P, _integrate_from(R0, 0, omega_fused, ev.fps)[frames], frames)
+        # fused: anchored where SLAM's rows are, at SLAM's first frame (equal to SLAM's rotation there)
+        out[FUSED_ROW] = HeadTrack(P, _integrate_from(gt[0, :3, :3], f0, omega_fused, ev.fps)[frames], frames)
         return out
     if protocol != "gt_free":
         raise ValueError(f"protocol must be 'official' or 'gt_free', got {protocol!r}")

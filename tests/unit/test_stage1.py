@@ -215,6 +215,14 @@ def test_fused_rotation_takes_slam_where_it_agrees_and_headnet_where_it_jumps():
     T2 = ev.T_slam_cam.copy()
     T2[:10] = np.nan
     assert not fused_angular_velocity(perfect_evidence(5, T_slam_cam=T2)[0])[1][:10].any()
+    # official: the fused row starts where SLAM's rows start, at SLAM's first frame (not HeadNet's
+    # integration from frame 0 through the frames SLAM missed), so with SLAM exact it is exact
+    late = perfect_evidence(5, T_slam_cam=T2, omega=ev.omega + 4 * bias)[0]
+    rows = hybrid_tracks(late, "official", GT_HEAD)
+    f = rows[FUSED_ROW].frames
+    assert f[0] == 10
+    assert np.degrees(relative_angle(rows[FUSED_ROW].R, GT_HEAD[f, :3, :3])).max() < 1e-3
+    assert np.degrees(relative_angle(rows["full"].R, GT_HEAD[f, :3, :3]))[0] > 15.0  # 2 deg x 10 pairs
     # with perfect evidence every row agrees with the ground truth, the fused one included
     for protocol in ("official", "gt_free"):
         tr = hybrid_tracks(ev, protocol, GT_HEAD)[FUSED_ROW]
