@@ -18,11 +18,12 @@ The hybrid track (:func:`hybrid_tracks`), Table 4's rows:
 Beyond the paper, never in place of its rows (:data:`FUSED_ROW`, issue 19 item 4): ``fused`` has
 ``full``'s translation and a rotation integrated from the start of SLAM's rows (``official``: the
 ground-truth head rotation at SLAM's first frame, as ``load_slam_res_and_align_first``; ``gt_free``: the
-same start as ``full``), frame pair by frame pair, from SLAM's relative head rotation where SLAM's tracking is consistent (both frames in its main
-segment and its rotation step within :data:`FUSION_TOLERANCE_DEG` of HeadNet's), across SLAM's outlier
-frames from SLAM's poses on either side when HeadNet or SLAM's neighbouring steps agree with them, and
-from HeadNet's angular velocity elsewhere (a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one
-consistent stretch the product of SLAM's steps is SLAM's own rotation, so ``fused`` equals SLAM there.
+same start as ``full``), frame pair by frame pair, from SLAM's relative head rotation where SLAM's
+tracking is consistent (both frames in its main segment and its rotation step within
+:data:`FUSION_TOLERANCE_DEG` of HeadNet's), across SLAM's outlier frames from SLAM's poses on either side
+when HeadNet or SLAM's neighbouring steps agree with them, and from HeadNet's angular velocity elsewhere
+(a jump of SLAM's map, lost frames; :func:`fused_angular_velocity`). Inside one consistent stretch the
+product of SLAM's steps is SLAM's own rotation, so ``fused`` equals SLAM there.
 
 Two protocols (every table says which):
 
