@@ -109,7 +109,10 @@ def test_eased_corrections_keep_the_rest_and_release_the_foot_without_a_jump():
     torch.testing.assert_close(hard[:, 15:], feet[:, 15:])  # without easing, the lifted foot is left alone
     # ... so it jumps back to its own path at the first lifted frame; easing spreads that over a few frames
     assert np.linalg.norm(eased[:, 15:, 0, :2] - feet[:, 15:, 0, :2], axis=-1).max() > 0.01
-    steps = lambda a: (a[0, 1:, 0, :2] - a[0, :-1, 0, :2]).norm(dim=-1).max().item()  # noqa: E731
+
+    def steps(a: torch.Tensor) -> float:  # the largest one-frame move of the first foot joint
+        return (a[0, 1:, 0, :2] - a[0, :-1, 0, :2]).norm(dim=-1).max().item()
+
     assert steps(eased) < 0.8 * steps(hard)
 
 
