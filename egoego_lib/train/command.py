@@ -219,7 +219,7 @@ def cached_run_dir(config: TrainConfig, root: str | Path = RUNS) -> tuple[Path, 
     a completed run is already there (nothing is trained)."""
     import hashlib
 
-    key = json.dumps({"config": config.to_dict(), "data": run_data_fingerprint(config.data)}, sort_keys=True)
+    key = json.dumps({"config": config.key_dict(), "data": run_data_fingerprint(config.data)}, sort_keys=True)
     run_dir = resolve(root) / f"{config.kind}-{hashlib.sha256(key.encode()).hexdigest()[:12]}"
     complete = (run_dir / LAST).exists() and bool(read_checkpoint(run_dir / LAST).get("complete"))
     return run_dir, complete

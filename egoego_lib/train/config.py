@@ -134,6 +134,13 @@ STAGE1_TRAIN_EXTRA = AresSpec(
 """More HeadNet training sequences for the tiny profile: every data_tiny window in 2 of 8 other rooms."""
 
 
+LR_DECAY_FLOOR = 0.05
+"""Where ``lr_decay="cosine"`` ends, as a share of ``TrainConfig.lr``."""
+KEYED_ONLY_OFF_DEFAULT: dict[str, Any] = {"lr_decay": "none"}
+"""Train-config fields that enter a run's cache key only when they differ from these values."""
+_UNSET = object()
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """One training run: model, data, optimisation, EMA, checkpoints. The same loop trains every model."""
@@ -147,7 +154,18 @@ class TrainConfig:
     batch_size: int = 32
     """Global batch (windows per step, summed over processes under DDP). Official 32 x 2 accumulation."""
     lr: float = 2e-4
-    """Adam learning rate (official argparse default 2e-4); no schedule, as the release."""
+    """Adam learning rate (official argparse default 2e-4)."""
+    lr_decay: Literal["none", "cosine"] = "none"
+    """Learning-rate schedule: constant (the release) or a cosine decay from ``lr`` at step 0 to
+    :data:`LR_DECAY_FLOOR` x ``lr`` at the last step (a function of the step, so a resume is exact;
+    growing ``steps`` to extend a run stretches the rest of the schedule). Measured with the stage-2
+    benchmark's recipe (6000 steps, lr 2e-3, CMU subjects 05/06/08 held out, first 120 frames): it
+    lowers the training loss (mean over the last 500 steps: diffusion 0.195 against 0.247,
+    AvatarPoser-head 0.267 against 0.313) but not the held-out error (MPJPE: diffusion 133.1 against
+    133.9 mm, AvatarPoser-head 126.4 against 121.9), and on the tiny profile it is worse for all three
+    (data_tiny test: diffusion 236.9 / AvatarPoser 210.5 / Kinpoly-Head 214.2 against 216.4 / 207.8 /
+    202.1 mm): these models are limited by what generalizes from little data, not by optimisation. Off in
+    every profile."""
     grad_clip: float | None = None
     """Clip the gradient norm to this (None: no clipping, as the release)."""
     ema_beta: float = 0.995
@@ -199,9 +217,15 @@ class TrainConfig:
             )
         return from_dict(cls, data, "train config")
 
+    def key_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the fields added after runs were cached (:data:`KEYED_ONLY_OFF_DEFAULT`)
+        while they hold their defaults, so that adding such a field leaves every cached run's key as it was."""
+        d = self.to_dict()
+        return {k: v for k, v in d.items() if KEYED_ONLY_OFF_DEFAULT.get(k, _UNSET) != v}
+
     def fingerprint(self) -> str:
         """12 hex digits of the sha256 of the resolved config (cache key of the run's artifacts)."""
-        text = json.dumps(self.to_dict(), sort_keys=True)
+        text = json.dumps(self.key_dict(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 

@@ -41,7 +41,7 @@ from egoego_lib.train.checkpoint import (
     set_rng_state,
     write_run_json,
 )
-from egoego_lib.train.config import TrainConfig
+from egoego_lib.train.config import LR_DECAY_FLOOR, TrainConfig
 from egoego_lib.train.distributed import Dist, all_reduce_sum, barrier, device_for, init_distributed
 from egoego_lib.train.ema import EMA
 from egoego_lib.train.provenance import git_diff, provenance
@@ -208,6 +208,17 @@ def _time_to_save(t_saved: float, seconds: float | None, d) -> bool:
     return bool(all_reduce_sum(flag, d)[0] > 0)
 
 
+def learning_rate(config: TrainConfig, step: int) -> float:
+    """The learning rate of optimiser step ``step`` (0-based) under ``config.lr_decay``."""
+    if config.lr_decay == "none":
+        return config.lr
+    if config.lr_decay != "cosine":
+        raise ValueError(f"lr_decay must be 'none' or 'cosine', got {config.lr_decay!r}")
+    progress = step / max(config.steps - 1, 1)
+    share = LR_DECAY_FLOOR + (1.0 - LR_DECAY_FLOOR) * 0.5 * (1.0 + math.cos(math.pi * progress))
+    return config.lr * share
+
+
 class _LossTerms(nn.Module):
     """The task's loss of the model as ``forward``: DDP synchronises gradients only for calls through it."""
 
@@ -225,6 +236,8 @@ def _train_step(
 ):
     """One optimiser step on this process's share of the global batch; returns (loss sum, count) of the
     share, for the loss curve."""
+    for group in opt.param_groups:
+        group["lr"] = learning_rate(config, step)
     rows = torch.arange(d.rank, config.batch_size, d.world_size)
     device = next(net.parameters()).device
     batch = task.batch(step, rows)

@@ -244,6 +244,39 @@ def test_resume_refuses_a_different_config(tmp_path):
         train(micro_train_config(data, steps=2, lr=5e-4), tmp_path / "run", progress=False)
 
 
+def test_cosine_decay_runs_from_lr_to_the_floor_and_the_optimiser_uses_it(tmp_path, monkeypatch):
+    from egoego_lib.train import loop
+    from egoego_lib.train.config import LR_DECAY_FLOOR
+
+    cfg = micro_train_config(small_data(tmp_path / "d"), steps=5, lr=1e-3, lr_decay="cosine")
+    expected = [
+        1e-3 * (LR_DECAY_FLOOR + (1 - LR_DECAY_FLOOR) * (1 + np.cos(np.pi * k / 4)) / 2) for k in range(5)
+    ]
+    assert [loop.learning_rate(cfg, k) for k in range(5)] == pytest.approx(expected, rel=1e-12)
+    assert expected[0] == pytest.approx(1e-3) and expected[-1] == pytest.approx(LR_DECAY_FLOOR * 1e-3)
+    assert loop.learning_rate(micro_train_config(tmp_path, steps=5, lr=1e-3), 4) == 1e-3  # constant
+
+    seen: list[float] = []
+    step = torch.optim.Adam.step
+
+    def recording_step(self, *a, **k):
+        seen.append(self.param_groups[0]["lr"])
+        return step(self, *a, **k)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
+    train(cfg, tmp_path / "run", progress=False)
+    assert seen == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_field_added_at_its_default_leaves_the_cache_key_alone(tmp_path):
+    cfg = micro_train_config(tmp_path)
+    assert "lr_decay" in cfg.to_dict() and "lr_decay" not in cfg.key_dict()
+    without = {k: v for k, v in cfg.to_dict().items() if k != "lr_decay"}
+    assert cfg.key_dict() == without  # what a config written before the field existed hashed
+    decayed = micro_train_config(tmp_path, lr_decay="cosine")
+    assert decayed.key_dict()["lr_decay"] == "cosine" and decayed.fingerprint() != cfg.fingerprint()
+
+
 def test_training_lowers_the_loss(tmp_path):
     cfg = micro_train_config(small_data(tmp_path / "d"), steps=60, log_every=10, checkpoint_every=60, lr=3e-3)
     hist = train(cfg, tmp_path / "run", progress=False).history
