@@ -67,8 +67,8 @@ class DenoiserConfig:
         # subjects 05/06/08 held out, first 120 frames, 2 draws, MPJPE mm of DDIM-50 / of one DDIM step):
         # 2 x 240 (this) 133.9 / 131.6, 3 x 200 148.8 / 134.5, 4 x 176 139.1 / 130.6; nor does a local
         # attention band (each frame sees +-8 / +-20 frames and the step token): 133.6 / 130.4, 139.0 / 131.4.
-        # Nor does dropout 0.1 (the release's), which only costs step time: 137.0 after DDIM-50 (FS 7.3); on
-        # the tiny profile 217.7 against 216.4 mm (data_tiny test); AvatarPoser-head with it: 123.5 against 121.9.
+        # Nor does the release's dropout 0.1 (and it slows each step): 137.0 after DDIM-50 (FS 7.3); on the
+        # tiny profile 217.7 against 216.4 mm (data_tiny test); AvatarPoser-head with it: 123.5 against 121.9.
         return cls(n_layers=2, n_heads=4, d_k=60, d_model=240, d_ff=480, dropout=0.0, time_hidden=240)
 
     @property
