@@ -101,7 +101,9 @@ def corpus_benchmark_config(
 ) -> TrainConfig:
     """A benchmark model: the tiny architecture and optimiser of the profile, trained longer on data_tiny's
     train split + the corpus's train split (minus the unshippable folders), windows every 30 frames, with
-    the profiles' augmentation (mirror, speeds 0.8 and 1.25, yaw). Every stage-2 model alike."""
+    the profiles' augmentation (mirror, speeds 0.8 and 1.25, yaw). Every stage-2 model alike. Windows every
+    10 frames instead (3x the windows, same steps) were measured and not kept: held-out MPJPE, first 120
+    frames, diffusion 133.6 mm against 133.9, AvatarPoser-head 129.4 against 121.9."""
     base = default_config(kind, "tiny")
     data = replace(
         base.data,
