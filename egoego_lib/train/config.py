@@ -138,7 +138,6 @@ LR_DECAY_FLOOR = 0.05
 """Where ``lr_decay="cosine"`` ends, as a share of ``TrainConfig.lr``."""
 KEYED_ONLY_OFF_DEFAULT: dict[str, Any] = {"lr_decay": "none"}
 """Train-config fields that enter a run's cache key only when they differ from these values."""
-_UNSET = object()
 
 
 @dataclass(frozen=True)
@@ -190,6 +189,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError(f"steps, batch_size, checkpoint_every and log_every must be >= 1: {self}")
+        if self.lr_decay not in ("none", "cosine"):
+            raise ValueError(f"lr_decay must be 'none' or 'cosine', got {self.lr_decay!r}")
         if isinstance(self.data, DataConfig):
             want = STAGE2_COND_DIMS[self.data.representation]
             got = stage2_cond_dims(self.model)
@@ -220,8 +221,11 @@ class TrainConfig:
     def key_dict(self) -> dict[str, Any]:
         """:meth:`to_dict` without the fields added after runs were cached (:data:`KEYED_ONLY_OFF_DEFAULT`)
         while they hold their defaults, so that adding such a field leaves every cached run's key as it was."""
-        d = self.to_dict()
-        return {k: v for k, v in d.items() if KEYED_ONLY_OFF_DEFAULT.get(k, _UNSET) != v}
+        return {
+            k: v
+            for k, v in self.to_dict().items()
+            if k not in KEYED_ONLY_OFF_DEFAULT or v != KEYED_ONLY_OFF_DEFAULT[k]
+        }
 
     def fingerprint(self) -> str:
         """12 hex digits of the sha256 of the resolved config (cache key of the run's artifacts)."""

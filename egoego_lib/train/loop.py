@@ -212,8 +212,6 @@ def learning_rate(config: TrainConfig, step: int) -> float:
     """The learning rate of optimiser step ``step`` (0-based) under ``config.lr_decay``."""
     if config.lr_decay == "none":
         return config.lr
-    if config.lr_decay != "cosine":
-        raise ValueError(f"lr_decay must be 'none' or 'cosine', got {config.lr_decay!r}")
     progress = step / max(config.steps - 1, 1)
     share = LR_DECAY_FLOOR + (1.0 - LR_DECAY_FLOOR) * 0.5 * (1.0 + math.cos(math.pi * progress))
     return config.lr * share
@@ -236,8 +234,9 @@ def _train_step(
 ):
     """One optimiser step on this process's share of the global batch; returns (loss sum, count) of the
     share, for the loss curve."""
+    lr = learning_rate(config, step)
     for group in opt.param_groups:
-        group["lr"] = learning_rate(config, step)
+        group["lr"] = lr
     rows = torch.arange(d.rank, config.batch_size, d.world_size)
     device = next(net.parameters()).device
     batch = task.batch(step, rows)
