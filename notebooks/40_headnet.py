@@ -411,6 +411,7 @@ figs.show(fig, "t_head_over_time")
 # %%
 ours = {v: {r: metrics[f"{v}/{r}"] for r in ROWS} for v in ("official", "gt_free", "gt_free+yaw")}
 d = metrics["_diagnostics"]
+gravity_median = metrics["_gravity"]["median GravityNet error < median level-prior error"]
 paper = [
     ("SLAM backend", "DROID-SLAM", "pycolmap 4 (GLOMAP), CPU"),
     ("flow / features", "RAFT + frozen ResNet-18", "DIS + grid, statistics, rigid fits"),
@@ -440,7 +441,11 @@ paper = [
         f"{ours['gt_free+yaw']['full']['T_head']:.0f} / {ours['gt_free+yaw']['full']['O_head']:.2f}",
     ),
     ("HeadNet scale error |s / s_true - 1|", "-", f"{d['abs_scale_rel_err']:.3f}"),
-    ("GravityNet error on real SLAM (deg)", "-", f"{d['gravity_err_deg']:.1f}"),
+    (
+        "GravityNet error on real SLAM, mean / median (deg)",
+        "-",
+        f"{d['gravity_err_deg']:.1f} / {gravity_median['lhs']:.1f} (level prior median {gravity_median['rhs']:.1f})",
+    ),
 ]
 print(markdown_table(("", "paper (ARES)", f"ours ({profile}, {len(results)} sequences)"), paper))
 

@@ -201,7 +201,7 @@ def evaluate_stage1(
     progress: bool = True,
 ) -> tuple[dict[str, Any], list[SequenceResult]]:
     """Tables 2 and 4 on a split: the metrics JSON (DESIGN.md: ``{"<variant>/<row>": {O_head, T_head}, ...,
-    "_diagnostics", "_per_sequence", "_relations", "_meta"}``) and the per-sequence results."""
+    "_diagnostics", "_per_sequence", "_relations", "_beyond", "_gravity", "_meta"}``) and the per-sequence results."""
     chosen = sequence_set(dataset_dir, split, max_sequences, slam_config)
     rows = chosen.rows
     results = [
@@ -222,6 +222,7 @@ def evaluate_stage1(
     out["_per_sequence"] = {r.id: {**r.metrics, "_diagnostics": r.diagnostics} for r in results}
     out["_relations"] = relations(out)
     out["_beyond"] = fused_relations(out)
+    out["_gravity"] = gravity_relations([r.diagnostics for r in results])
     out["_meta"] = {
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
@@ -284,6 +285,33 @@ def fused_relations(metrics: dict[str, Any]) -> dict[str, dict[str, dict[str, An
             "O_head(fused) <= min(O_head(SLAM+S+G), O_head(full))": _relation(fused <= best, fused, best)
         }
     return out
+
+
+GRAVITY_MEDIAN_TARGET_DEG = 10.0
+"""Issue 19's target for GravityNet on the ARES test sequences' real SLAM: median error at most this."""
+
+
+def gravity_relations(per_sequence: list[dict[str, float]]) -> dict[str, dict[str, Any]]:
+    """GravityNet's targets on real SLAM (issue 19 item 3), over the sequences' medians (a mean over 4
+    sequences is one sequence's story: a track that starts lying down errs by ~90 degrees whatever reads
+    it): the median error at most :data:`GRAVITY_MEDIAN_TARGET_DEG`, and below the median of the
+    level-first-frame prior (the estimate that needs no model). Sequences without a SLAM evaluation
+    (no ``gravity_err_deg``) are left out; with none left, nothing is claimed (``holds`` False, NaN)."""
+    pairs = [
+        (d["gravity_err_deg"], d["level_prior_err_deg"])
+        for d in per_sequence
+        if np.isfinite(d.get("gravity_err_deg", np.nan)) and np.isfinite(d.get("level_prior_err_deg", np.nan))
+    ]
+    if pairs:
+        net, prior = (float(np.median(v)) for v in zip(*pairs, strict=True))
+    else:
+        net = prior = float("nan")
+    return {
+        f"median GravityNet error <= {GRAVITY_MEDIAN_TARGET_DEG:g} deg": _relation(
+            bool(net <= GRAVITY_MEDIAN_TARGET_DEG), net, GRAVITY_MEDIAN_TARGET_DEG
+        ),
+        "median GravityNet error < median level-prior error": _relation(bool(net < prior), net, prior),
+    }
 
 
 def fused_markdown(metrics: dict[str, Any], variants: tuple[str, ...] = VARIANTS) -> str:

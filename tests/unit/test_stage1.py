@@ -229,3 +229,25 @@ def test_fused_rotation_takes_slam_where_it_agrees_and_headnet_where_it_jumps():
         if protocol == "gt_free":
             tr = yaw_aligned(tr, GT_HEAD[:, :3, :3])
         assert metrics(tr)["O_head"] < 1e-4
+
+
+def test_gravity_targets_are_read_from_the_sequences_medians():
+    from egoego_lib.eval.stage1 import gravity_relations
+
+    # medians by hand: GravityNet sorted (5, 9, 12, 100) -> (9 + 12) / 2 = 10.5; prior (6, 8, 18, 90) -> 13
+    per_seq = [
+        {"gravity_err_deg": 12.0, "level_prior_err_deg": 6.0},
+        {"gravity_err_deg": 9.0, "level_prior_err_deg": 18.0},
+        {"gravity_err_deg": 100.0, "level_prior_err_deg": 90.0},
+        {"gravity_err_deg": 5.0, "level_prior_err_deg": 8.0},
+        {"frames": 40.0},  # a sequence without a SLAM evaluation is left out
+    ]
+    (cap, lhs_cap), (prior, lhs_prior) = ((r["holds"], r["lhs"]) for r in gravity_relations(per_seq).values())
+    assert lhs_cap == lhs_prior == pytest.approx(10.5)
+    assert cap is False and prior is True  # 10.5 > 10 deg, 10.5 < 13
+    # one better sequence moves the median under the cap; a mean (31.5) never would
+    per_seq[2]["gravity_err_deg"] = 8.0
+    r = gravity_relations(per_seq)
+    assert [x["holds"] for x in r.values()] == [True, True] and r[next(iter(r))]["lhs"] == pytest.approx(8.5)
+    # nothing to measure: nothing claimed
+    assert not any(x["holds"] for x in gravity_relations([{"frames": 3.0}]).values())
