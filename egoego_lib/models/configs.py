@@ -49,6 +49,16 @@ STAGE2_COND_DIMS = {"official": POSE_DIMS, "head_relative": COND_DIMS}
 """Per-frame condition width of a stage-2 model in each representation."""
 
 
+HEAD_RELATIVE_CONTEXT = 40
+"""Look-back of the head-relative diffusion denoiser (``DenoiserConfig.context``; the release attends to
+the whole window). Measured with the stage-2 benchmark's recipe (6000 steps, CMU subjects 05/06/08 held
+out, first 120 frames, 2 draws, DDIM-50 at temperature 0.3): MPJPE 127.6 mm and FS 3.8 mm against full
+attention's 133.9 and 5.6 (one DDIM step: 128.8 against 131.5). A symmetric band of +-8 or +-20 frames
+did not help (133.6, 139.0), nor does full attention help AvatarPoser-head, whose 40-frame look-back it
+copies (119.8 mm with full attention against 121.9). The tiny profile (notebook 50, data_tiny test) is
+unchanged: 217.3 / FS 6.2 against 216.4 / 3.4."""
+
+
 def model_preset(
     kind: ModelKind,
     preset: Literal["paper", "tiny"],
@@ -57,8 +67,8 @@ def model_preset(
 ) -> ModelConfig:
     """The ``paper`` (official sizes) or ``tiny`` (minutes on 2 CPU cores) config of a model; stage-2 models
     are built for the given representation's condition, with the given weight of the frame-difference
-    loss (0: the release's loss); the head-relative diffusion model also gets a condition encoder and the
-    v-parameterization (the release: neither)."""
+    loss (0: the release's loss); the head-relative diffusion model also gets a condition encoder, the
+    v-parameterization and a 40-frame look-back (:data:`HEAD_RELATIVE_CONTEXT`; the release: none)."""
     c = STAGE2_COND_DIMS[representation]
     v = velocity_weight
     if kind == "diffusion":
@@ -66,7 +76,12 @@ def model_preset(
         relative = representation != "official"
         return dataclasses.replace(
             d,
-            denoiser=dataclasses.replace(DenoiserConfig.preset(preset), cond_dims=c, cond_encoder=relative),
+            denoiser=dataclasses.replace(
+                DenoiserConfig.preset(preset),
+                cond_dims=c,
+                cond_encoder=relative,
+                context=HEAD_RELATIVE_CONTEXT if relative else 0,
+            ),
             diffusion=dataclasses.replace(
                 d.diffusion, velocity_weight=v, parameterization="v" if relative else "x0"
             ),

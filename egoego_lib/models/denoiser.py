@@ -53,6 +53,11 @@ class DenoiserConfig:
     cond_encoder: bool = False
     """Also pass the condition through its own two-layer MLP (GELU) added to every frame token, so that the
     head reaches the network undiluted by the 198 noisy dims it is concatenated with (not in the release)."""
+    context: int = 0
+    """0: every token attends to every frame (the release). ``k > 0``: each frame token attends to itself,
+    the ``k - 1`` frames before it and the step token, which attends to every frame, so what a frame gets
+    from later frames comes only through that one global token (a look-back band as AvatarPoser's 40-frame
+    input, plus one global token as Longformer's; not in the release)."""
     prior_input: bool = False
     """One more 198-d input per frame: the model's own answer from the head alone (``DiffusionConfig.prior``;
     not in the release)."""
@@ -74,6 +79,21 @@ class DenoiserConfig:
     @property
     def attention_width(self) -> int:
         return self.n_heads * self.d_k
+
+
+def look_back_mask(tokens: int, context: int, device: torch.device) -> Bool[Tensor, "N N"] | None:
+    """Who attends to whom (``DenoiserConfig.context``) among the step token (0) and the frame tokens:
+    None (everyone) for ``context`` 0; else frame token ``a`` sees frame tokens ``b`` with
+    ``a - context < b <= a`` and the step token, and the step token sees all."""
+    if context < 0:
+        raise ValueError(f"context must be >= 0 frames, got {context}")
+    if context == 0:
+        return None
+    i = torch.arange(tokens, device=device)
+    mask = (i[None, :] <= i[:, None]) & (i[None, :] > i[:, None] - context)
+    mask[:, 0] = True
+    mask[0, :] = True
+    return mask
 
 
 class HeadConditionedDenoiser(nn.Module):
@@ -126,7 +146,7 @@ class HeadConditionedDenoiser(nn.Module):
         )
         assert tokens.shape == (B, T + 1, self.config.d_model)
         token_valid = torch.cat([torch.ones(B, 1, dtype=torch.bool, device=valid.device), valid], dim=1)
-        h = self.stack(tokens, token_valid)
+        h = self.stack(tokens, token_valid, look_back_mask(T + 1, self.config.context, valid.device))
         out = self.output(h[:, 1:])
         assert out.shape == (B, T, POSE_DIMS)
         return out

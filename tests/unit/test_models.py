@@ -3,6 +3,7 @@ an oracle denoiser), and the baselines' causality and head-only inputs."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -257,6 +258,47 @@ def test_every_model_sees_only_the_head():
     kp = KinpolyHead(KinpolyHeadConfig(hidden=16, n_layers=1)).eval()
     torch.nn.init.normal_(kp.mlp[-1].weight, std=0.1)
     _head_only_check(kp, lambda c, v: kp.predict(c, v))
+
+
+def test_look_back_mask_by_hand():
+    from egoego_lib.models.denoiser import look_back_mask
+
+    assert look_back_mask(5, 0, torch.device("cpu")) is None
+    # tokens: step, f0, f1, f2, f3; context 2 -> each frame sees itself and the one before, and the step
+    expected = torch.tensor(
+        [
+            [1, 1, 1, 1, 1],
+            [1, 1, 0, 0, 0],
+            [1, 1, 1, 0, 0],
+            [1, 0, 1, 1, 0],
+            [1, 0, 0, 1, 1],
+        ],
+        dtype=torch.bool,
+    )
+    assert torch.equal(look_back_mask(5, 2, torch.device("cpu")), expected)
+    with pytest.raises(ValueError, match="context"):
+        look_back_mask(5, -1, torch.device("cpu"))
+
+
+def test_a_one_layer_look_back_denoiser_does_not_see_later_frames_or_frames_out_of_its_band():
+    """One layer: frame i's output depends on frames i - 3 .. i only (and on the step token, which in the
+    first layer holds only the step's embedding); with full attention it depends on every frame."""
+    torch.manual_seed(0)
+    banded = HeadDiffusion(
+        DiffusionModelConfig(denoiser=dataclasses.replace(MICRO, context=4))
+    ).denoiser.eval()
+    x = torch.randn(1, 30, POSE_DIMS)
+    valid = torch.ones(1, 30, dtype=torch.bool)
+    t = torch.tensor([3])
+    base = banded(x, t, x, valid)
+    y = x.clone()
+    y[:, 20] += 5.0
+    out = banded(y, t, y, valid)
+    torch.testing.assert_close(out[:, :20], base[:, :20])  # nothing reaches back in time
+    torch.testing.assert_close(out[:, 24:], base[:, 24:])  # nor beyond the band
+    assert (out[:, 20:24] - base[:, 20:24]).abs().amax(-1).min() > 1e-4
+    full = micro_diffusion().denoiser.eval()
+    assert (full(y, t, y, valid)[:, :20] - full(x, t, x, valid)[:, :20]).abs().amax(-1).min() > 1e-6
 
 
 def test_avatarposer_sees_only_its_40_frame_past():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -272,9 +273,17 @@ def test_a_field_added_at_its_default_leaves_the_cache_key_alone(tmp_path):
     cfg = micro_train_config(tmp_path)
     assert "lr_decay" in cfg.to_dict() and "lr_decay" not in cfg.key_dict()
     without = {k: v for k, v in cfg.to_dict().items() if k != "lr_decay"}
-    assert cfg.key_dict() == without  # what a config written before the field existed hashed
+    without["model"]["denoiser"].pop("context")
+    assert cfg.key_dict() == without  # what a config written before the fields existed hashed
     decayed = micro_train_config(tmp_path, lr_decay="cosine")
     assert decayed.key_dict()["lr_decay"] == "cosine" and decayed.fingerprint() != cfg.fingerprint()
+
+    # a nested field (the diffusion denoiser's look-back context) is left out the same way
+    assert "context" in cfg.to_dict()["model"]["denoiser"]
+    assert "context" not in cfg.key_dict()["model"]["denoiser"]
+    banded = replace(cfg, model=replace(cfg.model, denoiser=replace(cfg.model.denoiser, context=40)))
+    assert banded.key_dict()["model"]["denoiser"]["context"] == 40
+    assert banded.fingerprint() != cfg.fingerprint()
 
 
 def test_training_lowers_the_loss(tmp_path):
