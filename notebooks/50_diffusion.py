@@ -195,7 +195,11 @@ for k in ("diffusion", OFFICIAL):
 # **The denoiser** (the paper's Fig. 3, drawn below from the trained run's config) sees `x_t`, the head
 # condition and `t`, and estimates the clean window. Conditioning is by **concatenation**: each frame's
 # noisy 198 numbers and its condition numbers go side by side into one linear layer; the diffusion step
-# becomes an extra token in front; a stack of self-attention layers lets every frame look at every other.
+# becomes an extra token in front; a stack of self-attention layers lets every frame look at every other
+# (the release). The default head-relative model restricts that: each frame looks at itself and the 39
+# frames before it, and at the step token, which looks at every frame (`DenoiserConfig.context`). On the
+# held-out CMU subjects of `bench/bench_stage2_accuracy.py` this look-back, AvatarPoser's own 40-frame
+# input, lowered MPJPE from 133.9 to 127.6 mm and foot skating from 5.6 to 3.8 mm.
 # The release predicts `x0` directly and conditions on the 198-d vector with the clean head dims and
 # fresh noise everywhere else; the default head-relative model predicts `v = sqrt(a_t) eps - sqrt(1 - a_t) x0`
 # (from which `x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v`) and also feeds its 15-d condition through a small MLP.

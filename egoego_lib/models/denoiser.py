@@ -6,6 +6,9 @@ through a kernel-1 convolution (a Linear) to ``d_model``;
 the diffusion step goes through sinusoid(64) -> Linear -> GELU -> Linear and is **prepended as an extra
 token**; fixed sinusoidal positions 1 .. T+1 (0 is the official padding index); a bidirectional
 self-attention stack; token 0 dropped; Linear ``d_model -> 198``. The network predicts x0.
+
+Not in the release: ``DenoiserConfig.context`` restricts each frame to a look-back band (the head-relative
+default, :data:`egoego_lib.models.configs.HEAD_RELATIVE_CONTEXT`), the step token staying global.
 """
 
 from __future__ import annotations
