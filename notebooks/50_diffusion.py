@@ -199,7 +199,7 @@ for k in ("diffusion", OFFICIAL):
 # (the release). The default head-relative model restricts that: each frame looks at itself and the 39
 # frames before it, and at the step token, which looks at every frame (`DenoiserConfig.context`). On the
 # held-out CMU subjects of `bench/bench_stage2_accuracy.py` this look-back, AvatarPoser's own 40-frame
-# input, lowered MPJPE from 133.9 to 127.6 mm and foot skating from 5.6 to 3.8 mm.
+# input, lowered MPJPE from 133.9 to 127.7 mm and foot skating from 5.6 to 3.9 mm (first 120 frames).
 # The release predicts `x0` directly and conditions on the 198-d vector with the clean head dims and
 # fresh noise everywhere else; the default head-relative model predicts `v = sqrt(a_t) eps - sqrt(1 - a_t) x0`
 # (from which `x0 = sqrt(a_t) x_t - sqrt(1 - a_t) v`) and also feeds its 15-d condition through a small MLP.

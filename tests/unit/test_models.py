@@ -294,7 +294,7 @@ def test_a_one_layer_look_back_denoiser_does_not_see_later_frames_or_frames_out_
     y = x.clone()
     y[:, 20] += 5.0
     out = banded(y, t, y, valid)
-    torch.testing.assert_close(out[:, :20], base[:, :20])  # nothing reaches back in time
+    torch.testing.assert_close(out[:, :20], base[:, :20])  # a later frame never reaches an earlier one
     torch.testing.assert_close(out[:, 24:], base[:, 24:])  # nor beyond the band
     assert (out[:, 20:24] - base[:, 20:24]).abs().amax(-1).min() > 1e-4
     full = micro_diffusion().denoiser.eval()
