@@ -2,9 +2,9 @@
 
 Target (issue "Stage 1"): the paper's relations hold on ARES-tiny test,
 T_head(full) < T_head(SLAM+S) < T_head(SLAM) and O_head(full) < O_head(SLAM); beyond the paper (issue 19
-item 5), the fused rotation's O_head is at least as good as the better of SLAM's and HeadNet's; GravityNet on
-the test sequences' real SLAM (item 3): median error <= 10 degrees and below the level-first-frame prior's. The script
-prints the numbers and says for each relation and protocol whether it holds; it exits 1 when one does not
+item 5), the fused rotation's O_head is at least as good as the better of SLAM's and HeadNet's; GravityNet
+on the test sequences' real SLAM (item 3): median error <= 10 degrees and below the level-first-frame
+prior's. The script prints the numbers and says for each relation and protocol whether it holds; it exits 1 when one does not
 (``--no-fail`` to only report).
 
 HeadNet's per-pair encoders (issue 19 item 4): ``--encoders features cnn`` (the default) evaluates the
@@ -116,13 +116,10 @@ def main() -> int:
         )
     )
     d = metrics["_diagnostics"]
-    g_net, g_prior = (
-        metrics["_gravity"]["median GravityNet error < median level-prior error"][k] for k in ("lhs", "rhs")
-    )
     print(
         f"\nHeadNet |scale err| {d['abs_scale_rel_err']:.3f}, omega err {d['omega_err_deg_s']:.1f} deg/s; "
-        f"gravity err (mean / median over sequences) GravityNet {d['gravity_err_deg']:.1f} / {g_net:.1f} deg "
-        f"vs level prior {d['level_prior_err_deg']:.1f} / {g_prior:.1f} deg; "
+        f"gravity err (mean / median over sequences) GravityNet {d['gravity_err_deg']:.1f} / {d['gravity_err_deg_median']:.1f} deg "
+        f"vs level prior {d['level_prior_err_deg']:.1f} / {d['level_prior_err_deg_median']:.1f} deg; "
         f"SLAM ATE {d['slam_ate_percent']:.2f} % of path, coverage {d['slam_coverage']:.3f}"
     )
     print(f"metrics JSON: {resolve(args.json)}")

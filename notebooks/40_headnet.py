@@ -411,7 +411,6 @@ figs.show(fig, "t_head_over_time")
 # %%
 ours = {v: {r: metrics[f"{v}/{r}"] for r in ROWS} for v in ("official", "gt_free", "gt_free+yaw")}
 d = metrics["_diagnostics"]
-gravity_median = metrics["_gravity"]["median GravityNet error < median level-prior error"]
 paper = [
     ("SLAM backend", "DROID-SLAM", "pycolmap 4 (GLOMAP), CPU"),
     ("flow / features", "RAFT + frozen ResNet-18", "DIS + grid, statistics, rigid fits"),
@@ -444,7 +443,8 @@ paper = [
     (
         "GravityNet error on real SLAM, mean / median (deg)",
         "-",
-        f"{d['gravity_err_deg']:.1f} / {gravity_median['lhs']:.1f} (level prior median {gravity_median['rhs']:.1f})",
+        f"{d['gravity_err_deg']:.1f} / {d['gravity_err_deg_median']:.1f} "
+        f"(level prior median {d['level_prior_err_deg_median']:.1f})",
     ),
 ]
 print(markdown_table(("", "paper (ARES)", f"ours ({profile}, {len(results)} sequences)"), paper))

@@ -201,7 +201,8 @@ def evaluate_stage1(
     progress: bool = True,
 ) -> tuple[dict[str, Any], list[SequenceResult]]:
     """Tables 2 and 4 on a split: the metrics JSON (DESIGN.md: ``{"<variant>/<row>": {O_head, T_head}, ...,
-    "_diagnostics", "_per_sequence", "_relations", "_beyond", "_gravity", "_meta"}``) and the per-sequence results."""
+    "_diagnostics", "_per_sequence", "_relations", "_beyond", "_gravity", "_meta"}``) and the per-sequence
+    results."""
     chosen = sequence_set(dataset_dir, split, max_sequences, slam_config)
     rows = chosen.rows
     results = [
@@ -219,10 +220,12 @@ def evaluate_stage1(
             np.nanmean([abs(r.diagnostics.get("scale_rel_err", np.nan)) for r in results])
         )
     }
+    gravity_med, prior_med = gravity_medians([r.diagnostics for r in results])
+    out["_diagnostics"] |= {"gravity_err_deg_median": gravity_med, "level_prior_err_deg_median": prior_med}
     out["_per_sequence"] = {r.id: {**r.metrics, "_diagnostics": r.diagnostics} for r in results}
     out["_relations"] = relations(out)
     out["_beyond"] = fused_relations(out)
-    out["_gravity"] = gravity_relations([r.diagnostics for r in results])
+    out["_gravity"] = gravity_relations_of(gravity_med, prior_med)
     out["_meta"] = {
         "profile": profile,
         "data": f"{resolve(dataset_dir)}:{split}",
@@ -291,21 +294,31 @@ GRAVITY_MEDIAN_TARGET_DEG = 10.0
 """Issue 19's target for GravityNet on the ARES test sequences' real SLAM: median error at most this."""
 
 
-def gravity_relations(per_sequence: list[dict[str, float]]) -> dict[str, dict[str, Any]]:
-    """GravityNet's targets on real SLAM (issue 19 item 3), over the sequences' medians (a mean over 4
-    sequences is one sequence's story: a track that starts lying down errs by ~90 degrees whatever reads
-    it): the median error at most :data:`GRAVITY_MEDIAN_TARGET_DEG`, and below the median of the
-    level-first-frame prior (the estimate that needs no model). Sequences without a SLAM evaluation
-    (no ``gravity_err_deg``) are left out; with none left, nothing is claimed (``holds`` False, NaN)."""
+def gravity_medians(per_sequence: list[dict[str, float]]) -> tuple[float, float]:
+    """Median over sequences of GravityNet's and of the level-first-frame prior's error (degrees); sequences
+    without a SLAM evaluation (no ``gravity_err_deg``) are left out; NaN, NaN when none is left."""
     pairs = [
         (d["gravity_err_deg"], d["level_prior_err_deg"])
         for d in per_sequence
         if np.isfinite(d.get("gravity_err_deg", np.nan)) and np.isfinite(d.get("level_prior_err_deg", np.nan))
     ]
-    if pairs:
-        net, prior = (float(np.median(v)) for v in zip(*pairs, strict=True))
-    else:
-        net = prior = float("nan")
+    if not pairs:
+        return float("nan"), float("nan")
+    net, prior = (float(np.median(v)) for v in zip(*pairs, strict=True))
+    return net, prior
+
+
+def gravity_relations(per_sequence: list[dict[str, float]]) -> dict[str, dict[str, Any]]:
+    """GravityNet's targets on real SLAM (issue 19 item 3), over the sequences' medians (a mean over 4
+    sequences is one sequence's story: a track that starts lying down errs by ~90 degrees whatever reads
+    it): the median error at most :data:`GRAVITY_MEDIAN_TARGET_DEG`, and below the median of the
+    level-first-frame prior (the estimate that needs no model). With no sequence to measure, nothing is
+    claimed (``holds`` False, NaN)."""
+    return gravity_relations_of(*gravity_medians(per_sequence))
+
+
+def gravity_relations_of(net: float, prior: float) -> dict[str, dict[str, Any]]:
+    """:func:`gravity_relations` from the two medians."""
     return {
         f"median GravityNet error <= {GRAVITY_MEDIAN_TARGET_DEG:g} deg": _relation(
             bool(net <= GRAVITY_MEDIAN_TARGET_DEG), net, GRAVITY_MEDIAN_TARGET_DEG

@@ -50,15 +50,14 @@ STAGE2_COND_DIMS = {"official": POSE_DIMS, "head_relative": COND_DIMS}
 
 
 HEAD_RELATIVE_CONTEXT = 40
-"""Look-back of the head-relative diffusion denoiser (``DenoiserConfig.context``; the release attends to
-the whole window). Measured with the stage-2 benchmark's recipe (6000 steps, CMU subjects 05/06/08 held
-out, first 120 frames, 2 draws, DDIM-50 at temperature 0.3): MPJPE 127.6 mm and FS 3.8 mm against full
+"""Look-back of the head-relative diffusion denoiser (``DenoiserConfig.context``; the release attends to the
+whole window). Measured with the stage-2 benchmark's recipe (6000 steps, CMU subjects 05/06/08 held out,
+first 120 frames, 2 draws, DDIM-50 at temperature 0.3): MPJPE 127.6 mm and FS 3.8 mm against full
 attention's 133.9 and 5.6 (one DDIM step: 128.8 against 131.5); with training seed 1, 127.7 / 4.9 against
-129.7 / 5.9, so the gain is 2-6 mm depending on the seed. Look-backs of 20 and 80 frames gave 132.8 and 131.2
-(seed 0). A symmetric band of +-8 or +-20 frames
-did not help (133.6, 139.0), nor does full attention help AvatarPoser-head, whose 40-frame look-back it
-copies (119.8 mm with full attention against 121.9). The tiny profile (notebook 50, data_tiny test) is
-unchanged: 217.3 / FS 6.2 against 216.4 / 3.4."""
+129.7 / 5.9, so the gain is 2-6 mm depending on the seed. Look-backs of 20 and 80 frames gave 132.8 and
+131.2 (seed 0). A symmetric band of +-8 or +-20 frames did not help (133.6, 139.0), nor does full attention
+help AvatarPoser-head, whose 40-frame look-back it copies (119.8 mm with full attention against 121.9). The
+tiny profile (notebook 50, data_tiny test) is unchanged: 217.3 / FS 6.2 against 216.4 / 3.4."""
 
 
 def model_preset(
